@@ -1,0 +1,69 @@
+"""Torch bookkeeping for graphs: pairwise distances, half-vectorisation, validation helpers."""
+
+from __future__ import annotations
+
+import torch
+
+
+def pairwise_sq_dists(feats: torch.Tensor) -> torch.Tensor:
+    """Squared Euclidean distances between node trajectories.
+
+    Args:
+        feats: (B, n, T, c) feature trajectories (T time steps, c channels).
+
+    Returns:
+        (B, n, n) with ``Y_ij = sum_{t,c} (x_itc - x_jtc)^2``, exactly symmetric, zero diagonal,
+        non-negative. Computed from differences (not the Gram trick) so it is exact at any scale
+        and has a well-defined gradient on the diagonal.
+    """
+    flat = feats.flatten(start_dim=2)  # (B, n, T*c)
+    diff = flat.unsqueeze(2) - flat.unsqueeze(1)  # (B, n, n, T*c)
+    return diff.pow(2).sum(-1)
+
+
+def triu_indices(n: int, device: torch.device | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Row/column indices of the strict upper triangle, row-major ``(0,1),(0,2),...``."""
+    idx = torch.triu_indices(n, n, offset=1, device=device)
+    return idx[0], idx[1]
+
+
+def edge_vector(adj: torch.Tensor) -> torch.Tensor:
+    """Half-vectorisation ``w = vech(W)`` of a (..., n, n) matrix -> (..., n(n-1)/2)."""
+    i, j = triu_indices(adj.shape[-1], adj.device)
+    return adj[..., i, j]
+
+
+def to_adjacency(w: torch.Tensor, n: int) -> torch.Tensor:
+    """Inverse of :func:`edge_vector`: (..., n(n-1)/2) -> symmetric, zero-diagonal (..., n, n)."""
+    i, j = triu_indices(n, w.device)
+    adj = w.new_zeros((*w.shape[:-1], n, n))
+    adj[..., i, j] = w
+    adj[..., j, i] = w
+    return adj
+
+
+def offdiag_mask(n: int, *, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """(n, n) matrix with ones off the diagonal and zeros on it."""
+    return 1.0 - torch.eye(n, dtype=dtype, device=device)
+
+
+def as_batched(adj: torch.Tensor, name: str) -> tuple[torch.Tensor, bool]:
+    """Accept (n, n) or (B, n, n); return (B, n, n) and whether a batch axis was added."""
+    if adj.dim() == 2:
+        return adj.unsqueeze(0), True
+    if adj.dim() != 3:
+        raise ValueError(f"{name} must have shape (n, n) or (B, n, n), got {tuple(adj.shape)}")
+    return adj, False
+
+
+def check_square(adj: torch.Tensor, name: str) -> None:
+    """Raise ValueError unless the last two axes are equal."""
+    if adj.shape[-1] != adj.shape[-2]:
+        raise ValueError(f"{name} must be square in its last two axes, got {tuple(adj.shape)}")
+
+
+def check_finite(x: torch.Tensor, name: str) -> None:
+    """Raise ValueError if ``x`` holds NaN or inf."""
+    if not bool(torch.isfinite(x).all()):
+        bad = x[~torch.isfinite(x)].flatten()[0].item()
+        raise ValueError(f"{name} must be finite, got a tensor containing {bad}")
