@@ -1,0 +1,85 @@
+"""Default Rerun viewer layout for a swarmgraph run.
+
+The layout matches the entity paths written by :class:`training.rerun_logger.RerunLogger`:
+``/world`` (robots, trails, true and identified edges), ``/graph/identified``,
+``/adjacency/{true,identified,error}``, ``/metrics/<group>/<name>`` and ``/config``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+#: Metric panels of the time-series tab: (tab name, metric names shown in it).
+METRIC_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("Loss", ("loss",)),
+    ("Graph accuracy", ("mae", "f1", "auroc")),
+    ("Solver", ("alpha", "beta", "solver_iterations")),
+    ("Throughput", ("steps_per_s",)),
+)
+
+#: Names given to every view, in the order they appear in the layout.
+VIEW_NAMES: tuple[str, ...] = (
+    "World",
+    "Identified graph",
+    "True adjacency",
+    "Identified adjacency",
+    "Error (identified − true)",
+    *(name for name, _ in METRIC_PANELS),
+    "All metrics",
+    "Config",
+)
+
+
+def _heatmap(path: str, name: str, colormap: rr.components.ColormapLike) -> rrb.TensorView:
+    return rrb.TensorView(
+        origin=path,
+        name=name,
+        scalar_mapping=rrb.TensorScalarMapping(colormap=colormap),
+        view_fit="Fill",
+    )
+
+
+def make_blueprint(metric_groups: Sequence[str] = ("train", "eval")) -> rrb.Blueprint:
+    """Build the layout the viewer opens with.
+
+    Args:
+        metric_groups: Groups passed as ``group=`` to ``RerunLogger.log_scalars``; each
+            metric tab plots the named metrics of every group.
+
+    Returns:
+        A blueprint with the world and graph views on the left, the three adjacency
+        heat-maps in the middle and the metric tabs above the config on the right.
+    """
+    metric_views = [
+        rrb.TimeSeriesView(
+            origin="/metrics",
+            name=tab,
+            contents=[f"+ /metrics/{g}/{m}" for g in metric_groups for m in metrics],
+        )
+        for tab, metrics in METRIC_PANELS
+    ]
+    metric_views.append(rrb.TimeSeriesView(origin="/metrics", name="All metrics"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(origin="/world", name="World"),
+                rrb.GraphView(origin="/graph", name="Identified graph"),
+                row_shares=[3, 2],
+            ),
+            rrb.Vertical(
+                _heatmap("/adjacency/true", "True adjacency", "Viridis"),
+                _heatmap("/adjacency/identified", "Identified adjacency", "Viridis"),
+                _heatmap("/adjacency/error", "Error (identified − true)", "CyanToYellow"),
+            ),
+            rrb.Vertical(
+                rrb.Tabs(*metric_views, active_tab=0),
+                rrb.TextDocumentView(origin="/config", name="Config"),
+                row_shares=[3, 1],
+            ),
+            column_shares=[5, 2, 3],
+        ),
+        collapse_panels=True,
+    )
