@@ -1,0 +1,334 @@
+"""``SwarmEnv``: the shared PettingZoo ``ParallelEnv`` core of the flocking and formation tasks.
+
+Per step the env reads every robot's state once, computes one pairwise-distance matrix and the
+task's ground-truth graph, and reuses both for observations, rewards, the scripted policies
+(through :attr:`SwarmEnv.geometry`) and :meth:`SwarmEnv.adjacency`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+from typing_extensions import override
+
+from envs.config import SwarmConfig
+from envs.graphs import pairwise
+from envs.physics import World
+from envs.rendering import draw_frame
+
+__all__ = ["Geometry", "GroundTruthEnv", "SwarmEnv", "spawn_separated"]
+
+F64 = NDArray[np.float64]
+F32 = NDArray[np.float32]
+_SLOT = 5  # per neighbour slot: dx, dy, dvx, dvy, edge weight (0 = empty slot)
+
+
+class GroundTruthEnv(Protocol):
+    """What :class:`envs.TrajectoryWindow` needs from ``env.unwrapped``."""
+
+    def joint_state(self) -> F64: ...  # (n, 4)
+    def adjacency(self) -> F64: ...  # (n, n)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Read-only per-step quantities shared by observations, rewards, policies and the graph.
+
+    Attributes:
+        pos: (n, 2) positions, m.
+        vel: (n, 2) velocities, m/s.
+        diff: (n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]``.
+        dist: (n, n) pairwise distances, m.
+        adj: (n, n) ground-truth (communication) graph.
+    """
+
+    pos: F64
+    vel: F64
+    diff: F64
+    dist: F64
+    adj: F64
+
+
+def spawn_separated(
+    rng: np.random.Generator, n: int, side: float, min_dist: float, max_rounds: int = 200
+) -> F64:
+    """Uniform positions in a ``side``-wide square centred on the origin, pairwise ≥ ``min_dist``.
+
+    Robots that overlap an earlier robot are redrawn (vectorised rounds).
+
+    Returns:
+        (n, 2) float64 positions, m.
+    """
+    pos = rng.uniform(-side / 2, side / 2, size=(n, 2))
+    for _ in range(max_rounds):
+        _, dist = pairwise(pos)
+        clash = np.triu(dist < min_dist, k=1).any(axis=0)  # j clashes with an earlier i < j
+        if not clash.any():
+            return pos
+        pos[clash] = rng.uniform(-side / 2, side / 2, size=(int(clash.sum()), 2))
+    raise ValueError(f"cannot place {n} robots {min_dist} m apart in a {side} m square")
+
+
+class SwarmEnv(ParallelEnv[str, F32, F32]):
+    """Base class; subclasses define the graph, spawn, rewards and episode options.
+
+    Observation of robot i (float32, always inside its Box): own ``(x, y, vx, vy)`` (position
+    relative to the robot's own target, zero for flocking) followed by ``n_neighbors`` slots
+    ``(dx, dy, dvx, dvy, w)`` for the nearest graph neighbours (relative states, edge weight w),
+    nearest first; unused slots are all zero. Action: a world-frame acceleration (m/s²) in
+    ``Box(-max_accel, max_accel, (2,))``; out-of-Box actions are clipped, NaN/inf raise.
+    Missing agents in the action dict get zero acceleration.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "swarm_v0",
+        "render_modes": ["rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 25,
+    }
+    state_dim: ClassVar[int] = 4
+    """Columns of :meth:`joint_state`: x, y (m), vx, vy (m/s)."""
+
+    def __init__(
+        self, n_robots: int, *, max_cycles: int, render_mode: str | None, config: SwarmConfig
+    ) -> None:
+        if isinstance(n_robots, bool) or not isinstance(n_robots, int) or n_robots < 2:
+            raise ValueError(f"n_robots must be an int >= 2, got {n_robots!r}")
+        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
+            raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(
+                f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
+            )
+        self.n_robots = n_robots
+        self.max_cycles = max_cycles  # read in step: parallel_api_test overwrites it
+        self.render_mode = render_mode
+        self._base_config = config
+        self._config = config
+        self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
+        self.agents: list[str] = []
+        self.index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        self._build_spaces()
+        self.np_random, self._np_random_seed = seeding.np_random(None)
+        self._world: World | None = None
+        self._geom: Geometry | None = None
+        self._state = np.zeros((n_robots, 4))
+        self._cycles = 0
+
+    def _build_spaces(self) -> None:
+        cfg, k = self._config, self._config.n_neighbors
+        p_hi, v_hi = 2 * cfg.arena_size, cfg.max_speed_obs
+        slot = [p_hi, p_hi, v_hi, v_hi, 1.0]
+        high = np.array([p_hi, p_hi, v_hi, v_hi, *slot * k], dtype=np.float32)
+        low = -high
+        low[4 + _SLOT - 1 :: _SLOT] = 0.0  # weights are non-negative
+        self._obs_low, self._obs_high = low, high
+        self._obs_spaces = {
+            a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents
+        }
+        acc = cfg.max_accel
+        self._act_spaces = {
+            a: gymnasium.spaces.Box(-acc, acc, shape=(2,), dtype=np.float32)
+            for a in self.possible_agents
+        }
+        s_hi = np.tile(np.array([cfg.arena_size] * 2 + [v_hi] * 2, dtype=np.float32), self.n_robots)
+        self.state_space = gymnasium.spaces.Box(-s_hi, s_hi, dtype=np.float32)
+
+    # ----- task hooks -------------------------------------------------------------------------
+    def _episode_config(self, options: Mapping[str, Any]) -> SwarmConfig:
+        return self._base_config
+
+    def _on_reset(self) -> None:
+        """Draw per-episode randomness other than the spawn (e.g. a graph)."""
+
+    def _spawn(self) -> F64:
+        raise NotImplementedError
+
+    def _spawn_velocity(self) -> F64:
+        """(n, 2) initial velocities, m/s (at rest by default)."""
+        return np.zeros((self.n_robots, 2))
+
+    def _graph(self, dist: F64) -> F64:
+        raise NotImplementedError
+
+    def _rewards(self, geom: Geometry) -> F64:
+        raise NotImplementedError
+
+    def _targets(self) -> F64:
+        """(n, 2) per-robot reference the own position is reported against (zeros by default)."""
+        return np.zeros((self.n_robots, 2))
+
+    # ----- public accessors -------------------------------------------------------------------
+    @property
+    def config(self) -> SwarmConfig:
+        """The frozen config of the current episode (constructor config + reset options)."""
+        return self._config
+
+    @property
+    def dt(self) -> float:
+        """Seconds of simulated time per env step."""
+        return self._config.dt
+
+    @property
+    def sim_time(self) -> float:
+        """Seconds of simulated time since the last reset."""
+        return self._cycles * self._config.dt
+
+    @property
+    def geometry(self) -> Geometry:
+        """The current step's read-only :class:`Geometry` (raises before the first reset)."""
+        if self._geom is None:
+            raise RuntimeError("call reset() before reading the env state")
+        return self._geom
+
+    def adjacency(self) -> F64:
+        """(n, n) float64 ground-truth weighted adjacency (a copy): symmetric, zero diagonal."""
+        return self.geometry.adj.copy()
+
+    def joint_state(self) -> F64:
+        """(n, 4) float64 copy of every robot's (x, y, vx, vy), in m and m/s."""
+        self.geometry  # noqa: B018 - raises before reset
+        return self._state.copy()
+
+    def actions_from_array(self, accel: F64) -> dict[str, F32]:
+        """Turn (n, 2) accelerations into ``{agent: float32 action}`` clipped to the Box."""
+        acc = self._config.max_accel
+        arr = np.clip(accel, -acc, acc).astype(np.float32)
+        return dict(zip(self.agents, arr, strict=False))  # agents: all robots or none
+
+    # ----- ParallelEnv API --------------------------------------------------------------------
+    @override
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._obs_spaces[agent]
+
+    @override
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._act_spaces[agent]
+
+    @override
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self.np_random, self._np_random_seed = seeding.np_random(seed)
+        self._config = self._episode_config(options if isinstance(options, Mapping) else {})
+        self._on_reset()
+        pos = self._spawn()
+        self._world = World(
+            pos, self._config, self._spawn_velocity()
+        )  # a fresh pymunk Space per episode
+        self.agents = self.possible_agents[:]
+        self._cycles = 0
+        geom = self._update(self._world.read())
+        return self._observations(geom), {a: {} for a in self.agents}
+
+    @override
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, F32], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
+        if self._world is None:
+            raise RuntimeError("call reset() before step()")
+        accel = self._parse_actions(actions)
+        if self._config.process_noise_std > 0:
+            accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
+        geom = self._update(self._world.step(accel))
+        self._cycles += 1
+        live = self.agents
+        obs, rew = self._observations(geom), self._rewards(geom).tolist()
+        truncated = self._cycles >= self.max_cycles
+        rewards = {a: rew[self.index[a]] for a in live}
+        terms = dict.fromkeys(live, False)
+        truncs = dict.fromkeys(live, truncated)
+        if truncated:
+            self.agents = []
+        return obs, rewards, terms, truncs, {a: {} for a in live}
+
+    @override
+    def state(self) -> F32:
+        high = self.state_space.high
+        return np.clip(self._state.astype(np.float32).ravel(), -high, high)
+
+    @override
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode == "human":
+            warnings.warn("render_mode='human' is not supported; use 'rgb_array'", stacklevel=2)
+            return None
+        if self.render_mode != "rgb_array" or self._geom is None:
+            return None
+        cfg = self._config
+        return draw_frame(self._geom.pos, self._geom.adj, cfg.arena_size, cfg.robot_radius)
+
+    @override
+    def close(self) -> None:
+        self._world = None
+
+    # ----- internals --------------------------------------------------------------------------
+    def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
+        n = self.n_robots
+        if list(actions) == self.possible_agents:  # fast path: one conversion for all robots
+            try:
+                accel = np.array(list(actions.values()), dtype=np.float64)
+            except (ValueError, TypeError):
+                accel = np.zeros(0)
+            if accel.shape == (n, 2):
+                return self._check_finite(accel)
+        accel = np.zeros((n, 2))
+        for agent, action in actions.items():
+            if agent not in self.index:
+                raise ValueError(
+                    f"unknown agent {agent!r} in actions; agents are robot_0 … robot_{n - 1}"
+                )
+            arr = np.asarray(action, dtype=np.float64)
+            if arr.shape != (2,):
+                raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
+            accel[self.index[agent]] = arr
+        return self._check_finite(accel)
+
+    def _check_finite(self, accel: F64) -> F64:
+        bad = ~np.isfinite(accel).all(axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(f"action of {self.possible_agents[i]} is not finite: {accel[i]}")
+        acc = self._config.max_accel
+        return np.clip(accel, -acc, acc)  # PettingZoo convention: clip to the action Box
+
+    def _update(self, state: F64) -> Geometry:
+        self._state[:] = state
+        pos, vel = self._state[:, :2].copy(), self._state[:, 2:].copy()
+        diff, dist = pairwise(pos)
+        adj = self._graph(dist)
+        for arr in (pos, vel, diff, dist, adj):
+            arr.flags.writeable = False
+        self._geom = Geometry(pos, vel, diff, dist, adj)
+        return self._geom
+
+    def _observations(self, geom: Geometry) -> dict[str, F32]:
+        n, k = self.n_robots, self._config.n_neighbors
+        kc = min(k, n - 1)
+        masked = np.where(geom.adj > 0, geom.dist, np.inf)
+        if kc < n - 1:
+            idx = np.argpartition(masked, kc - 1, axis=1)[:, :kc]
+            order = np.argsort(np.take_along_axis(masked, idx, axis=1), axis=1, kind="stable")
+            idx = np.take_along_axis(idx, order, axis=1)
+        else:
+            idx = np.argsort(masked, axis=1, kind="stable")[:, :kc]
+        rows = np.arange(n)[:, None]
+        valid = np.isfinite(masked[rows, idx])  # (n, kc)
+        targets = self._targets()
+        slots = np.zeros((n, k, _SLOT))
+        slots[:, :kc, :2] = geom.diff[rows, idx] - (targets[idx] - targets[:, None, :])
+        slots[:, :kc, 2:4] = geom.vel[idx] - geom.vel[:, None, :]
+        slots[:, :kc, 4] = geom.adj[rows, idx]
+        slots[:, :kc] *= valid[:, :, None]
+        own = np.concatenate([geom.pos - targets, geom.vel], axis=1)
+        obs = np.concatenate([own, slots.reshape(n, -1)], axis=1).astype(np.float32)
+        np.clip(obs, self._obs_low, self._obs_high, out=obs)  # cast first, then clip
+        return dict(zip(self.agents, obs, strict=False))  # agents: all robots or none

@@ -1,0 +1,91 @@
+"""Pure control laws (numpy, vectorised over robots): no env, no state, no randomness.
+
+Every law only uses a robot's own state and the states of its neighbours on the given graph
+(entries of ``adj`` that are zero contribute nothing), so each one is distributed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.config import FlockingConfig, FormationConfig
+from envs.graphs import sigma_norm
+
+__all__ = ["action_function", "flocking_control", "formation_control"]
+
+F64 = NDArray[np.float64]
+
+
+def action_function(z: F64, a: float, b: float) -> F64:
+    """Olfati-Saber's uneven sigmoid ``φ(z) = ((a + b) σ1(z + c) + (a − b)) / 2``.
+
+    ``σ1(z) = z / sqrt(1 + z²)`` and ``c = |a − b| / sqrt(4ab)`` (so φ(0) = 0).
+
+    Args:
+        z: Arguments (any shape), σ-norm units.
+        a: Attraction bound (>= 0).
+        b: Repulsion bound (>= 0).
+
+    Returns:
+        Values of φ, same shape as ``z``.
+    """
+    c = abs(a - b) / np.sqrt(4.0 * a * b) if a * b > 0 else 0.0
+    zc = z + c
+    return 0.5 * ((a + b) * zc / np.sqrt(1.0 + zc * zc) + (a - b))
+
+
+def flocking_control(
+    pos: F64, vel: F64, diff: F64, dist: F64, adj: F64, config: FlockingConfig
+) -> F64:
+    """Olfati-Saber flocking (algorithm 2: gradient + consensus + navigation feedback).
+
+    ``u_i = Σ_j φ_α(‖q_j − q_i‖_σ) n_ij + Σ_j a_ij (p_j − p_i) − c1 (q_i − q_r) − c2 p_i``,
+    with ``φ_α(z) = ρ_h(z / r_σ) φ(z − d_σ)``, ``n_ij = (q_j − q_i) / sqrt(1 + ε‖q_j − q_i‖²)``
+    and ``a_ij = ρ_h(‖q_j − q_i‖_σ / r_σ)``: since ``ρ_h(z / r_σ)`` *is* ``a_ij``, the caller's
+    adjacency (:func:`envs.graphs.bump_adjacency`) carries the whole neighbourhood.
+
+    Args:
+        pos: (n, 2) positions q, in m.
+        vel: (n, 2) velocities p, in m/s.
+        diff: (n, n, 2) ``q_j − q_i`` at ``[i, j]``.
+        dist: (n, n) ``‖q_j − q_i‖``.
+        adj: (n, n) bump-function adjacency for ``config``.
+        config: Gains, ε, a, b, d, r and the target.
+
+    Returns:
+        (n, 2) accelerations, in m/s².
+    """
+    eps = config.epsilon
+    d_sigma = float(sigma_norm(config.desired_distance, eps))
+    phi = action_function(sigma_norm(dist, eps) - d_sigma, config.a, config.b)
+    coef = adj * phi / np.sqrt(1.0 + eps * dist * dist)  # (n, n)
+    gradient = np.einsum("ij,ijk->ik", coef, diff)
+    consensus = adj @ vel - adj.sum(axis=1, keepdims=True) * vel
+    target = np.asarray(config.target, dtype=np.float64)
+    navigation = -config.c1 * (pos - target) - config.c2 * vel
+    return gradient + consensus + navigation
+
+
+def formation_control(pos: F64, vel: F64, targets: F64, adj: F64, config: FormationConfig) -> F64:
+    """Consensus formation control on the graph ``adj`` (second order).
+
+    With formation errors ``e_i = q_i − c_i`` (c = target slots):
+    ``u_i = −k_p (Σ_j a_ij (e_i − e_j) + ε_a e_i) − k_d p_i``, i.e. ``u = −k_p (L + ε_a I) e −
+    k_d p``. Driven by white acceleration noise, ``e`` is an Ornstein–Uhlenbeck process whose
+    stationary position covariance per axis is ``σ_c² / (2 k_p k_d) (L + ε_a I)⁻¹``, the paper's
+    Gaussian graph model ``N(0, L⁺ + …)`` made physical (σ_c² = noise intensity).
+
+    Args:
+        pos: (n, 2) positions, in m.
+        vel: (n, 2) velocities, in m/s.
+        targets: (n, 2) formation slots c, in m.
+        adj: (n, n) formation (communication) graph.
+        config: Gains ``stiffness`` (k_p), ``damping_gain`` (k_d), ``anchor_gain`` (ε_a).
+
+    Returns:
+        (n, 2) accelerations, in m/s².
+    """
+    err = pos - targets
+    lap_err = adj.sum(axis=1, keepdims=True) * err - adj @ err
+    return -config.stiffness * (lap_err + config.anchor_gain * err) - config.damping_gain * vel

@@ -1,0 +1,115 @@
+"""``FlockingEnv``: Olfati-Saber flocking robots in pymunk, with a proximity ground-truth graph."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+from typing_extensions import override
+
+from envs.base import Geometry, SwarmEnv, spawn_separated
+from envs.config import FlockingConfig, make_config
+from envs.graphs import bump_adjacency
+
+__all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
+
+EPISODE_OPTIONS = ("desired_distance", "spawn_size", "comm_radius")
+"""Keys of ``reset(options=...)`` that change the episode's FlockingConfig."""
+
+
+class FlockingEnv(SwarmEnv):
+    """Flocking robots (the paper's flocking experiment, with real bodies and collisions).
+
+    Robots spawn at rest, uniformly (and non-overlapping) in a ``spawn_size`` square centred on
+    the origin. The scripted :class:`envs.FlockingPolicy` is the Olfati-Saber controller with the
+    paper's parameters (ε = 0.1, a = b = 5, h = 0.2, c1 = 0.4, c2 = 0.8, d = 0.7 m, r = 1.2 m,
+    dt = 0.04 s, target (0, 0)); every parameter is a :class:`envs.FlockingConfig` field.
+
+    Ground truth (:meth:`adjacency`): the proximity graph of radius ``comm_radius``, weighted as
+    the controller weighs its neighbours, ``a_ij = ρ_h(‖q_j − q_i‖_σ / ‖r‖_σ)`` in [0, 1]
+    (1 up to ≈ 0.53 m for the defaults, cosine roll-off, 0 from ``comm_radius`` on). It is
+    recomputed every step. Observation neighbour slots use the same graph.
+
+    Reward of robot i (higher is better, 0 is perfect): minus the ``a_ij``-weighted mean over
+    its neighbours of ``(‖q_j − q_i‖ − d)²`` (lattice) plus ``‖p_j − p_i‖²`` (velocity
+    agreement), and minus 1 if it has no neighbour (cohesion).
+
+    With the paper's gains and navigation on, the flock contracts well below ``d`` (as the
+    authors' point-mass simulation does); set ``c1=c2=0`` for a free α-lattice.
+
+    Episode options (``reset(options=...)``): ``desired_distance``, ``spawn_size``,
+    ``comm_radius``; they last one episode, unknown keys are ignored.
+
+    Example:
+        >>> import envs
+        >>> env = envs.FlockingEnv(n_robots=8, max_cycles=5)
+        >>> obs, infos = env.reset(seed=0)
+        >>> obs, rewards, terms, truncs, infos = env.step(envs.FlockingPolicy()(env))
+        >>> env.adjacency().shape, env.joint_state().shape
+        ((8, 8), (8, 4))
+
+    Version history:
+        * v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {**SwarmEnv.metadata, "name": "flocking_v0"}
+    _config: FlockingConfig
+    _base_config: FlockingConfig
+
+    def __init__(
+        self,
+        n_robots: int = 50,
+        *,
+        max_cycles: int = 150,
+        render_mode: str | None = None,
+        **config_overrides: Any,
+    ) -> None:
+        config = make_config(FlockingConfig, config_overrides)
+        super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
+
+    @property
+    @override
+    def config(self) -> FlockingConfig:
+        return self._config
+
+    @override
+    def _episode_config(self, options: Mapping[str, Any]) -> FlockingConfig:
+        changes = {k: options[k] for k in EPISODE_OPTIONS if k in options}
+        if not changes:
+            return self._base_config
+        try:
+            return dataclasses.replace(self._base_config, **changes)
+        except ValueError as err:
+            raise ValueError(f"invalid reset option: {err}") from None
+
+    @override
+    def _spawn(self) -> NDArray[np.float64]:
+        cfg = self._config
+        return spawn_separated(
+            self.np_random, self.n_robots, cfg.spawn_size, 2.2 * cfg.robot_radius
+        )
+
+    @override
+    def _spawn_velocity(self) -> NDArray[np.float64]:
+        v = self._config.initial_speed
+        if v == 0:
+            return np.zeros((self.n_robots, 2))
+        return self.np_random.uniform(-v, v, size=(self.n_robots, 2))
+
+    @override
+    def _graph(self, dist: NDArray[np.float64]) -> NDArray[np.float64]:
+        cfg = self._config
+        return bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon)
+
+    @override
+    def _rewards(self, geom: Geometry) -> NDArray[np.float64]:
+        adj = geom.adj
+        deg = adj.sum(axis=1)
+        dvel = geom.vel[None, :, :] - geom.vel[:, None, :]
+        speed2 = np.einsum("ijk,ijk->ij", dvel, dvel)
+        lattice = (geom.dist - self._config.desired_distance) ** 2
+        cost = (adj * (lattice + speed2)).sum(axis=1) / np.maximum(deg, 1e-12)
+        return -np.where(deg > 0, cost, 1.0)

@@ -1,0 +1,123 @@
+"""pymunk world for the swarm envs: the only module that imports pymunk.
+
+A :class:`World` owns a fresh ``pymunk.Space`` (no gravity), one circular dynamic body of
+infinite moment per robot and four static wall segments on the arena border. Forces are written
+with one ``pymunk.batch.set_space_bodies(FORCE)`` call per substep and states are read with one
+``get_space_bodies`` call, rows mapped to robots through ``BODY_ID``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import pymunk.batch as pmb
+from numpy.typing import NDArray
+
+from envs.config import SwarmConfig
+
+__all__ = ["World"]
+
+_READ_FIELDS = pmb.BodyFields.BODY_ID | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY
+
+
+class World:
+    """A pymunk space holding ``n`` robots inside a walled square arena.
+
+    Args:
+        pos: (n, 2) initial positions in metres.
+        config: World parameters (radius, mass, arena, substeps, damping, slop, elasticity).
+        vel: (n, 2) initial velocities in m/s (default: at rest).
+    """
+
+    def __init__(
+        self,
+        pos: NDArray[np.float64],
+        config: SwarmConfig,
+        vel: NDArray[np.float64] | None = None,
+    ) -> None:
+        self.config = config
+        self.n = int(pos.shape[0])
+        self.substep_dt = config.dt / config.substeps
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = config.damping
+        space.collision_slop = config.collision_slop
+        self._add_walls(space)
+        self.bodies: list[pymunk.Body] = []
+        vel = np.zeros_like(pos) if vel is None else vel
+        for (x, y), (vx, vy) in zip(pos.tolist(), vel.tolist(), strict=True):
+            body = pymunk.Body(config.robot_mass, float("inf"))
+            body.position = (x, y)
+            body.velocity = (vx, vy)
+            shape = pymunk.Circle(body, config.robot_radius)
+            shape.elasticity = config.elasticity
+            shape.friction = 0.0
+            space.add(body, shape)
+            self.bodies.append(body)
+        self.space = space
+        self._ids = np.array([b.id for b in self.bodies], dtype=np.uintp)
+        self._id_order = np.argsort(self._ids)
+        self._read_buf = pmb.Buffer()
+        self._force_buf = pmb.Buffer()
+        self._rows = np.zeros(0, dtype=np.intp)
+        self._row_ids = np.zeros(0, dtype=np.uintp)
+        self._forces = np.zeros(0, dtype=np.float64)
+        self._state = np.zeros((self.n, 4), dtype=np.float64)
+        self.read()
+
+    def _add_walls(self, space: pymunk.Space) -> None:
+        half = self.config.arena_size / 2
+        thick = max(self.config.arena_size, 1.0)  # thick walls: no tunnelling at any speed
+        off = half + thick
+        corners = [(-off, -off), (off, -off), (off, off), (-off, off)]
+        for k in range(4):
+            wall = pymunk.Segment(space.static_body, corners[k], corners[(k + 1) % 4], thick)
+            wall.elasticity = self.config.elasticity
+            wall.friction = 0.0
+            space.add(wall)
+
+    def _map_rows(self, ids: NDArray[np.uintp]) -> None:
+        """Recompute row -> robot index (-1 for static/other bodies) from the BODY_ID column."""
+        sorted_ids = self._ids[self._id_order]
+        loc = np.clip(np.searchsorted(sorted_ids, ids), 0, self.n - 1)
+        hit = sorted_ids[loc] == ids
+        self._rows = np.where(hit, self._id_order[loc], -1)
+        self._row_ids = ids.copy()
+        self._forces = np.zeros(2 * ids.shape[0], dtype=np.float64)
+        self._force_buf.set_float_buf(self._forces)
+
+    def read(self) -> NDArray[np.float64]:
+        """Read every robot's state in one batched call.
+
+        Returns:
+            (n, 4) float64 array (x, y, vx, vy) in m and m/s; a view owned by the world,
+            overwritten by the next ``read``.
+        """
+        buf = self._read_buf
+        buf.clear()
+        pmb.get_space_bodies(self.space, _READ_FIELDS, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        rows = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
+        if ids.shape != self._rows.shape or not np.array_equal(ids, self._row_ids):
+            self._map_rows(ids)
+        robot = self._rows >= 0
+        self._state[self._rows[robot]] = rows[robot]
+        return self._state
+
+    def step(self, accel: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Apply ``mass * accel`` as a world-frame force on every substep and advance ``dt``.
+
+        Args:
+            accel: (n, 2) accelerations in m/s², held constant over the env step.
+
+        Returns:
+            (n, 4) state after the step, as :meth:`read`.
+        """
+        forces = self._forces.reshape(-1, 2)
+        robot = self._rows >= 0
+        forces[robot] = self.config.robot_mass * accel[self._rows[robot]]
+        for _ in range(self.config.substeps):
+            # pymunk zeroes body forces after each step: rewrite them, in one batched call.
+            pmb.set_space_bodies(self.space, pmb.BodyFields.FORCE, self._force_buf)
+            self.space.step(self.substep_dt)
+        return self.read()
