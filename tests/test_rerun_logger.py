@@ -131,7 +131,7 @@ def rrd(tmp_path_factory: pytest.TempPathFactory, run: list[dict[str, Any]]) -> 
             logger.log_step(**s)
             logger.log_scalars(s["step"], _metrics(s["step"]))
     path = run_dir / "recording.rrd"
-    assert path.is_file()
+    assert logger.path == path and path.is_file()
     return path
 
 

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun.blueprint.archetypes as rrba
 
 #: Metric panels of the time-series tab: (tab name, metric names shown in it).
 METRIC_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -66,7 +67,15 @@ def make_blueprint(metric_groups: Sequence[str] = ("train", "eval")) -> rrb.Blue
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial2DView(origin="/world", name="World"),
-                rrb.GraphView(origin="/graph", name="Identified graph"),
+                rrb.GraphView(
+                    origin="/graph",
+                    name="Identified graph",
+                    # Spread the labelled nodes out: longer links, stronger repulsion,
+                    # and no overlapping label boxes.
+                    force_link=rrba.ForceLink(distance=90.0),
+                    force_many_body=rrba.ForceManyBody(strength=-200.0),
+                    force_collision_radius=rrba.ForceCollisionRadius(strength=1.0),
+                ),
                 row_shares=[3, 2],
             ),
             rrb.Vertical(

@@ -38,8 +38,11 @@ _LoggerT = TypeVar("_LoggerT", bound="RerunLogger")
 _ROBOT_COLOR = np.array([255, 160, 30, 255], dtype=np.uint8)
 _TRAIL_COLOR = np.array([255, 160, 30, 110], dtype=np.uint8)
 # Edge colour ramps from faint to strong with the weight: true = green, identified = blue.
-_EDGE_LO = {"true": (160, 230, 160), "identified": (150, 190, 255)}
+_EDGE_LO = {"true": (150, 220, 150), "identified": (150, 190, 255)}
 _EDGE_HI = {"true": (20, 150, 40), "identified": (20, 60, 220)}
+# (base radius, radius per unit weight, draw order): true edges wide underneath, identified
+# edges thin on top, so both stay visible where they agree.
+_EDGE_STYLE = {"true": (0.04, 0.06, 10.0), "identified": (0.01, 0.03, 20.0)}
 _FLUSH_TIMEOUT_S = 5.0
 
 
@@ -81,6 +84,10 @@ class RerunLogger:
         self.rec: rr.RecordingStream | None = rec
         self.trail_length = trail_length
         self.edge_threshold = float(edge_threshold)
+        self.path: pathlib.Path | None = None
+        """The .rrd file written by a ``save`` sink, else None."""
+        self.viewer_url: str | None = None
+        """The web viewer's address for a ``serve`` sink, else None."""
         self._disabled = False
         self._server: subprocess.Popen[bytes] | None = None
         self._trail: collections.deque[np.ndarray] = collections.deque(maxlen=trail_length)
@@ -138,7 +145,7 @@ class RerunLogger:
             )
             return NullLogger(**kw)
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
-        server = None
+        server = path = viewer_url = None
         if kind == "save":
             path = pathlib.Path(arg) if arg else pathlib.Path(run_dir) / "recording.rrd"
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -150,7 +157,7 @@ class RerunLogger:
             rec.connect_grpc(grpc_url, default_blueprint=blueprint)
             print(f"Rerun web viewer: {viewer_url}  (gRPC {grpc_url}, loopback only)", flush=True)
         logger = cls(rec, **kw)
-        logger._server = server
+        logger._server, logger.path, logger.viewer_url = server, path, viewer_url
         return logger
 
     # ------------------------------------------------------------------ logging
@@ -198,19 +205,25 @@ class RerunLogger:
         rec.set_time("step", sequence=int(step))
         rec.set_time("sim_time", duration=float(sim_time))
 
-        rec.log("world/robots", rr.Points2D(pos, radii=0.15, labels=self._ids, colors=_ROBOT_COLOR))
+        rec.log(
+            "world/robots",
+            rr.Points2D(pos, radii=0.15, labels=self._ids, colors=_ROBOT_COLOR, draw_order=30.0),
+        )
         trails = np.stack(self._trail, axis=1)  # (n, T, 2)
-        rec.log("world/trails", rr.LineStrips2D(trails, radii=0.03, colors=_TRAIL_COLOR))
+        rec.log(
+            "world/trails", rr.LineStrips2D(trails, radii=0.02, colors=_TRAIL_COLOR, draw_order=5.0)
+        )
         rows, cols = np.triu_indices(n, k=1)
         for name, adj in (("true", true_a), ("identified", pred_a)):
             w = adj[rows, cols]
             keep = w > self.edge_threshold
             i, j, w = rows[keep], cols[keep], w[keep]
             segments = np.stack([pos[i], pos[j]], axis=1)  # (E, 2, 2)
-            rec.log(
-                f"world/edges/{name}",
-                rr.LineStrips2D(segments, radii=0.01 + 0.05 * w, colors=_edge_colors(name, w)),
+            base, gain, order = _EDGE_STYLE[name]
+            strips = rr.LineStrips2D(
+                segments, radii=base + gain * w, colors=_edge_colors(name, w), draw_order=order
             )
+            rec.log(f"world/edges/{name}", strips)
             if name == "identified":
                 edges = np.stack([self._ids[i], self._ids[j]], axis=1).reshape(-1, 2)
                 rec.log(
@@ -288,6 +301,7 @@ class NullLogger(RerunLogger):
 
     def __init__(self, *, trail_length: int = 20, edge_threshold: float = 0.05) -> None:
         self.rec = None
+        self.path = self.viewer_url = None
         self.trail_length = trail_length
         self.edge_threshold = edge_threshold
         self._disabled = True
@@ -303,7 +317,7 @@ def _edge_colors(kind: str, w: np.ndarray) -> np.ndarray:
     lo = np.asarray(_EDGE_LO[kind], dtype=np.float32)
     hi = np.asarray(_EDGE_HI[kind], dtype=np.float32)
     rgb = lo + t * (hi - lo)
-    alpha = np.full((w.shape[0], 1), 220.0, dtype=np.float32)
+    alpha = np.full((w.shape[0], 1), 150.0 if kind == "true" else 230.0, dtype=np.float32)
     return np.concatenate([rgb, alpha], axis=1).astype(np.uint8)
 
 
@@ -335,7 +349,7 @@ def _free_port(preferred: int) -> int:
     raise OSError("no free port on 127.0.0.1")
 
 
-def _rerun_executable() -> str:
+def rerun_executable() -> str:
     """The native ``rerun`` binary shipped in the wheel (one process, unlike the launcher)."""
     spec = importlib.util.find_spec("rerun_cli")
     if spec is not None and spec.origin is not None:
@@ -358,7 +372,7 @@ def _start_loopback_server(
     """
     grpc_port = _free_port(9876) if grpc_port is None else grpc_port
     web_port = _free_port(9090)
-    cmd = [_rerun_executable(), "--serve-web", "--bind", "127.0.0.1"]
+    cmd = [rerun_executable(), "--serve-web", "--bind", "127.0.0.1"]
     cmd += ["--port", str(grpc_port), "--web-viewer-port", str(web_port)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
