@@ -290,6 +290,18 @@ def test_connect_dead_url_warns_not_raises(
         logger.close()
 
 
+def test_serve_on_busy_port_warns_not_raises(tmp_path: pathlib.Path) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with pytest.warns(RuntimeWarning, match="continuing without the viewer"):
+            logger = RerunLogger.from_spec(f"serve:{port}", run_dir=tmp_path, recording_id="r")
+    assert isinstance(logger, NullLogger)
+    logger.log_scalars(0, {"loss": 1.0})
+    logger.close()
+
+
 class _Broken:
     """A stream whose every call fails, like a sink that died."""
 

@@ -1,4 +1,4 @@
-"""Default Rerun viewer layout for a swarmgraph run.
+"""Default Rerun viewer layout and visual style for a swarmgraph run.
 
 The layout matches the entity paths written by :class:`training.rerun_logger.RerunLogger`:
 ``/world`` (robots, trails, true and identified edges), ``/graph/identified``,
@@ -9,9 +9,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 import rerun.blueprint.archetypes as rrba
+
+ROBOT_COLOR = np.array([255, 160, 30, 255], dtype=np.uint8)
+TRAIL_COLOR = np.array([255, 160, 30, 110], dtype=np.uint8)
+#: (base radius, radius per unit weight, draw order) of the world-view edges: true edges
+#: wide underneath, identified edges thin on top, so both stay visible where they agree.
+EDGE_STYLE = {"true": (0.04, 0.06, 10.0), "identified": (0.01, 0.03, 20.0)}
+# Edge colour ramps from faint (weight 0) to strong (weight >= 1): true green, identified blue.
+_EDGE_LO = {"true": (150.0, 220.0, 150.0, 150.0), "identified": (150.0, 190.0, 255.0, 230.0)}
+_EDGE_HI = {"true": (20.0, 150.0, 40.0, 150.0), "identified": (20.0, 60.0, 220.0, 230.0)}
 
 #: Metric panels of the time-series tab: (tab name, metric names shown in it).
 METRIC_PANELS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -27,7 +37,7 @@ VIEW_NAMES: tuple[str, ...] = (
     "Identified graph",
     "True adjacency",
     "Identified adjacency",
-    "Error (identified − true)",
+    "Error (identified - true)",
     *(name for name, _ in METRIC_PANELS),
     "All metrics",
     "Config",
@@ -81,7 +91,7 @@ def make_blueprint(metric_groups: Sequence[str] = ("train", "eval")) -> rrb.Blue
             rrb.Vertical(
                 _heatmap("/adjacency/true", "True adjacency", "Viridis"),
                 _heatmap("/adjacency/identified", "Identified adjacency", "Viridis"),
-                _heatmap("/adjacency/error", "Error (identified − true)", "CyanToYellow"),
+                _heatmap("/adjacency/error", "Error (identified - true)", "CyanToYellow"),
             ),
             rrb.Vertical(
                 rrb.Tabs(*metric_views, active_tab=0),
@@ -92,3 +102,10 @@ def make_blueprint(metric_groups: Sequence[str] = ("train", "eval")) -> rrb.Blue
         ),
         collapse_panels=True,
     )
+
+
+def edge_colors(kind: str, weights: np.ndarray) -> np.ndarray:
+    """RGBA ``uint8`` colours of ``kind`` ("true" or "identified") edges with these weights."""
+    t = np.clip(weights, 0.0, 1.0)[:, None]
+    lo, hi = np.asarray(_EDGE_LO[kind]), np.asarray(_EDGE_HI[kind])
+    return (lo + t * (hi - lo)).astype(np.uint8)

@@ -25,24 +25,21 @@ from typing import Any, Concatenate, ParamSpec, TypeVar
 import numpy as np
 import rerun as rr
 
-from training.blueprint import make_blueprint
+from training.blueprint import (
+    EDGE_STYLE,
+    ROBOT_COLOR,
+    TRAIL_COLOR,
+    edge_colors,
+    make_blueprint,
+)
 
 __all__ = ["VALID_SPECS", "NullLogger", "RerunLogger", "make_blueprint"]
 
 VALID_SPECS = ("save", "save:PATH", "serve", "serve:GRPC_PORT", "connect:URL", "none")
 
 _P = ParamSpec("_P")
-_R = TypeVar("_R")
 _LoggerT = TypeVar("_LoggerT", bound="RerunLogger")
 
-_ROBOT_COLOR = np.array([255, 160, 30, 255], dtype=np.uint8)
-_TRAIL_COLOR = np.array([255, 160, 30, 110], dtype=np.uint8)
-# Edge colour ramps from faint to strong with the weight: true = green, identified = blue.
-_EDGE_LO = {"true": (150, 220, 150), "identified": (150, 190, 255)}
-_EDGE_HI = {"true": (20, 150, 40), "identified": (20, 60, 220)}
-# (base radius, radius per unit weight, draw order): true edges wide underneath, identified
-# edges thin on top, so both stay visible where they agree.
-_EDGE_STYLE = {"true": (0.04, 0.06, 10.0), "identified": (0.01, 0.03, 20.0)}
 _FLUSH_TIMEOUT_S = 5.0
 
 
@@ -118,8 +115,8 @@ class RerunLogger:
             **kw: Passed on to the constructor (``trail_length``, ``edge_threshold``).
 
         Returns:
-            The logger; for ``"none"``, or a ``connect`` URL where nothing listens, a
-            :class:`NullLogger` (the latter with a ``RuntimeWarning``).
+            The logger. For ``"none"`` a :class:`NullLogger`; also one, with a single
+            ``RuntimeWarning``, when ``connect`` finds nothing listening or ``serve`` fails.
 
         Raises:
             ValueError: If ``spec`` is not one of :data:`VALID_SPECS`.
@@ -136,26 +133,27 @@ class RerunLogger:
                 f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}"
             )
         blueprint = make_blueprint()
-        if kind == "connect" and not _is_listening(arg):
-            warnings.warn(
-                f"rerun logging failed: no viewer listening at {arg}; "
-                "continuing without the viewer",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-            return NullLogger(**kw)
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
         server = path = viewer_url = None
         if kind == "save":
             path = pathlib.Path(arg) if arg else pathlib.Path(run_dir) / "recording.rrd"
             path.parent.mkdir(parents=True, exist_ok=True)
             rec.save(path, default_blueprint=blueprint)
-        elif kind == "connect":
-            rec.connect_grpc(arg, default_blueprint=blueprint)
-        else:
-            server, grpc_url, viewer_url = _start_loopback_server(int(arg) if arg else None)
-            rec.connect_grpc(grpc_url, default_blueprint=blueprint)
-            print(f"Rerun web viewer: {viewer_url}  (gRPC {grpc_url}, loopback only)", flush=True)
+        else:  # a viewer that is missing or fails to start must not stop training
+            try:
+                if kind == "connect":
+                    if not _is_listening(arg):
+                        raise ConnectionError(f"no viewer listening at {arg}")
+                    rec.connect_grpc(arg, default_blueprint=blueprint)
+                else:
+                    server, grpc_url, viewer_url = _start_loopback_server(int(arg) if arg else None)
+                    rec.connect_grpc(grpc_url, default_blueprint=blueprint)
+                    print(f"Rerun web viewer: {viewer_url}  (gRPC {grpc_url}, loopback only)")
+            except Exception as exc:
+                if server is not None:
+                    _stop(server)
+                _warn(f"{type(exc).__name__}: {exc}", stacklevel=3)
+                return NullLogger(**kw)
         logger = cls(rec, **kw)
         logger._server, logger.path, logger.viewer_url = server, path, viewer_url
         return logger
@@ -207,11 +205,11 @@ class RerunLogger:
 
         rec.log(
             "world/robots",
-            rr.Points2D(pos, radii=0.15, labels=self._ids, colors=_ROBOT_COLOR, draw_order=30.0),
+            rr.Points2D(pos, radii=0.15, labels=self._ids, colors=ROBOT_COLOR, draw_order=30.0),
         )
         trails = np.stack(self._trail, axis=1)  # (n, T, 2)
         rec.log(
-            "world/trails", rr.LineStrips2D(trails, radii=0.02, colors=_TRAIL_COLOR, draw_order=5.0)
+            "world/trails", rr.LineStrips2D(trails, radii=0.02, colors=TRAIL_COLOR, draw_order=5.0)
         )
         rows, cols = np.triu_indices(n, k=1)
         for name, adj in (("true", true_a), ("identified", pred_a)):
@@ -219,9 +217,9 @@ class RerunLogger:
             keep = w > self.edge_threshold
             i, j, w = rows[keep], cols[keep], w[keep]
             segments = np.stack([pos[i], pos[j]], axis=1)  # (E, 2, 2)
-            base, gain, order = _EDGE_STYLE[name]
+            base, gain, order = EDGE_STYLE[name]
             strips = rr.LineStrips2D(
-                segments, radii=base + gain * w, colors=_edge_colors(name, w), draw_order=order
+                segments, radii=base + gain * w, colors=edge_colors(name, w), draw_order=order
             )
             rec.log(f"world/edges/{name}", strips)
             if name == "identified":
@@ -289,11 +287,7 @@ class RerunLogger:
     def _disable(self, reason: str) -> None:
         if not self._disabled:
             self._disabled = True
-            warnings.warn(
-                f"rerun logging failed: {reason}; continuing without the viewer",
-                RuntimeWarning,
-                stacklevel=3,
-            )
+            _warn(reason, stacklevel=4)
 
 
 class NullLogger(RerunLogger):
@@ -311,14 +305,12 @@ class NullLogger(RerunLogger):
         """Nothing to close."""
 
 
-def _edge_colors(kind: str, w: np.ndarray) -> np.ndarray:
-    """RGBA colours interpolated from faint (weight 0) to strong (weight >= 1)."""
-    t = np.clip(w, 0.0, 1.0)[:, None]
-    lo = np.asarray(_EDGE_LO[kind], dtype=np.float32)
-    hi = np.asarray(_EDGE_HI[kind], dtype=np.float32)
-    rgb = lo + t * (hi - lo)
-    alpha = np.full((w.shape[0], 1), 150.0 if kind == "true" else 230.0, dtype=np.float32)
-    return np.concatenate([rgb, alpha], axis=1).astype(np.uint8)
+def _warn(reason: str, stacklevel: int) -> None:
+    warnings.warn(
+        f"rerun logging failed: {reason}; continuing without the viewer",
+        RuntimeWarning,
+        stacklevel=stacklevel,
+    )
 
 
 def _host_port(url: str) -> tuple[str, int]:
