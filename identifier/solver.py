@@ -139,8 +139,8 @@ def _dual_update(omega, lam, tau, deg, alpha, beta, lip):
     v = deg - lip * omega
     u = 0.5 * (v + torch.sqrt(v * v + 4.0 * alpha * lip))
     lam_new = omega - (deg - u) / lip
-    tau_new = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * tau * tau))
-    omega_new = lam_new + ((tau - 1.0) / tau_new) * (lam_new - lam)
+    tau_new = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * tau * tau))  # (B,)
+    omega_new = lam_new + ((tau - 1.0) / tau_new).unsqueeze(-1) * (lam_new - lam)
     return lam_new, tau_new, omega_new
 
 

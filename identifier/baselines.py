@@ -1,0 +1,136 @@
+"""Baselines: trajectories (n, d, s) or (B, n, d, s) -> weighted adjacency (n, n) / (B, n, n).
+
+All are pure torch, deterministic, and return symmetric, non-negative, zero-diagonal graphs.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
+from identifier.solver import solve_graph
+
+
+def _batched(traj: torch.Tensor) -> tuple[torch.Tensor, bool]:
+    if not isinstance(traj, torch.Tensor) or traj.dim() not in (3, 4):
+        shape = tuple(traj.shape) if isinstance(traj, torch.Tensor) else type(traj)
+        raise ValueError(f"traj must be an (n, d, s) or (B, n, d, s) tensor, got {shape}")
+    check_finite(traj, "traj")
+    x = traj if traj.dim() == 4 else traj.unsqueeze(0)
+    if not x.is_floating_point():
+        x = x.double()
+    return x, traj.dim() == 3
+
+
+def _out(adj: torch.Tensor, squeeze: bool) -> torch.Tensor:
+    adj = 0.5 * (adj + adj.transpose(-1, -2))
+    adj = adj * offdiag_mask(adj.shape[-1], dtype=adj.dtype, device=adj.device)
+    return adj.squeeze(0) if squeeze else adj
+
+
+def mean_sq_dists(traj: torch.Tensor) -> torch.Tensor:
+    """(B, n, d, s) -> (B, n, n) squared distances averaged over the d time steps."""
+    return pairwise_sq_dists(traj) / traj.shape[2]
+
+
+def paper_baseline(
+    traj: torch.Tensor, alpha: float = 0.1, beta: float = 1e-5, *, iterations: int = 2000
+) -> torch.Tensor:
+    """The paper's baseline: Algorithm 1 with fixed α, β on the raw states, once per state
+    dimension (Y from that dimension's time series), the s graphs averaged.
+
+    Defaults are the paper's flocking values (α = 0.1, β = 1e-5); formation uses 0.2, 1e-4.
+    """
+    x, squeeze = _batched(traj)
+    graphs = [
+        solve_graph(mean_sq_dists(x[..., k : k + 1]), alpha, beta, iterations=iterations)
+        for k in range(x.shape[-1])
+    ]
+    return _out(torch.stack(graphs).mean(0), squeeze)
+
+
+def kalofolias_theta(dist: torch.Tensor, avg_degree: float) -> torch.Tensor:
+    """Kalofolias & Perraudin (2019) sparsity scale θ for a target average degree k.
+
+    Per node, with its sorted distances z_1 ≤ z_2 ≤ … and b_k = Σ_{j≤k} z_j, the model with
+    (α, β) = (1, 1) on θZ gives node i exactly k neighbours for θ between
+    ``1/√(k z_{k+1}² − b_k z_{k+1})`` and ``1/√(k z_k² − b_k z_k)``; θ is the mean over nodes of
+    the geometric mean of the two bounds.
+
+    Args:
+        dist: (B, n, n) squared distances.
+        avg_degree: target number of neighbours per node, 1 ≤ k ≤ n − 2.
+
+    Returns:
+        (B,) θ.
+    """
+    n = dist.shape[-1]
+    k = int(round(avg_degree))
+    if not 1 <= k <= n - 2:
+        raise ValueError(f"avg_degree must be in [1, n - 2] = [1, {n - 2}], got {avg_degree}")
+    inf = torch.full((n,), float("inf"), dtype=dist.dtype, device=dist.device)
+    z = torch.sort(dist + torch.diag_embed(inf), dim=-1).values[..., : n - 1]
+    b_k = z[..., :k].sum(-1)
+    z_k, z_k1 = z[..., k - 1], z[..., k]
+    tiny = torch.finfo(dist.dtype).tiny
+    upper = 1.0 / torch.sqrt((k * z_k * z_k - b_k * z_k).clamp_min(tiny))
+    lower = 1.0 / torch.sqrt((k * z_k1 * z_k1 - b_k * z_k1).clamp_min(tiny))
+    upper = torch.minimum(upper, 1e3 * lower)  # all k nearest tied: bound is infinite
+    return torch.sqrt(lower * upper).mean(-1)
+
+
+def kalofolias(
+    traj: torch.Tensor, avg_degree: float = 5.0, *, iterations: int = 2000
+) -> torch.Tensor:
+    """Kalofolias with the closed-form θ of :func:`kalofolias_theta`: solve (1, 1, θZ).
+
+    Z is the mean (over the window) squared distance between raw trajectories.
+    """
+    x, squeeze = _batched(traj)
+    dist = mean_sq_dists(x)
+    theta = kalofolias_theta(dist, avg_degree)
+    adj = solve_graph(dist * theta.view(-1, 1, 1), 1.0, 1.0, iterations=iterations)
+    return _out(adj, squeeze)
+
+
+def distance_threshold(traj: torch.Tensor, radius: float = 1.2) -> torch.Tensor:
+    """1 where the window-mean Euclidean distance between two robots is ≤ radius (metres)."""
+    if not radius > 0:
+        raise ValueError(f"radius must be > 0, got {radius}")
+    x, squeeze = _batched(traj)
+    dist = torch.linalg.vector_norm(x.unsqueeze(2) - x.unsqueeze(1), dim=-1).mean(-1)
+    return _out((dist <= radius).to(x.dtype), squeeze)
+
+
+def partial_correlation(traj: torch.Tensor) -> torch.Tensor:
+    """|partial correlation| between nodes, from the pseudo-inverse of the sample covariance.
+
+    Samples are the d·s (time step, dimension) pairs, each node's series centred per dimension.
+    """
+    x, squeeze = _batched(traj)
+    x = x - x.mean(dim=2, keepdim=True)
+    flat = x.flatten(start_dim=2)  # (B, n, d*s)
+    cov = flat @ flat.transpose(1, 2) / flat.shape[-1]
+    prec = torch.linalg.pinv(cov, hermitian=True)
+    diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(x.dtype).tiny)
+    pcorr = -prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))
+    return _out(pcorr.abs(), squeeze)
+
+
+def var1_least_squares(traj: torch.Tensor, ridge: float = 1e-3) -> torch.Tensor:
+    """Linear Granger: ridge least squares of ``x(t+1) − x(t) = A x(t)`` (A shared by the state
+    dimensions); the graph is ``(|A| + |Aᵀ|)/2``."""
+    if not ridge >= 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    x, squeeze = _batched(traj)
+    if x.shape[2] < 2:
+        raise ValueError(f"traj needs at least 2 time steps, got d = {x.shape[2]}")
+    x = x - x.mean(dim=1, keepdim=True)
+    past = x[:, :, :-1].flatten(start_dim=2)  # (B, n, (d-1)s)
+    inc = (x[:, :, 1:] - x[:, :, :-1]).flatten(start_dim=2)
+    n = x.shape[1]
+    gram = past @ past.transpose(1, 2)
+    reg = ridge * (torch.diagonal(gram, dim1=1, dim2=2).mean(-1) + 1e-12).view(-1, 1, 1)
+    eye = torch.eye(n, dtype=x.dtype, device=x.device)
+    a_mat = torch.linalg.solve(gram + reg * eye, past @ inc.transpose(1, 2)).transpose(1, 2)
+    return _out(a_mat.abs(), squeeze)

@@ -1,0 +1,95 @@
+"""Frozen configuration of the identifier (encoder + solver), with the paper's presets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class IdentifierConfig:
+    """Architecture and solver settings of :class:`identifier.GraphIdentifier`.
+
+    The default is our grown configuration for flocking windows (positions in metres); the
+    paper's networks are :meth:`paper_formation` and :meth:`paper_flocking`.
+    """
+
+    pre_layers: tuple[int, ...] = (2, 16, 16, 2)
+    """Per-state MLP layer sizes, input (state dim s) to output (feature dim c), tanh between."""
+    pre_out_tanh: bool = False
+    """Apply tanh after the last per-state layer too (the paper's networks do)."""
+    residual: bool = True
+    """Identity-initialised skip connections: features start as the (centred) states and the
+    MLPs (zero-initialised last layers) and the attention (zero-initialised gate) learn
+    corrections. False gives the paper's plain feed-forward blocks."""
+    center: bool = True
+    """Subtract the robots' mean state at every time step (translation invariance)."""
+    attention: bool = True
+    """Self-attention across robots, ``softmax(X'X'ᵀ/√(d·c)) X'`` with X' as query, key, value."""
+    post_layers: tuple[int, ...] | None = (2, 16, 2)
+    """Per-robot MLP applied after attention to each feature state, or None for none."""
+    head_layers: tuple[int, ...] = (1, 8, 1)
+    """Layer sizes of each of the α and β heads (input: log of the mean of Y)."""
+    head_out: Literal["sigmoid", "tanh"] = "tanh"
+    """Squashing of the head output g before ``α = exp(b·g_α)``, ``β = exp(−b·g_β)``."""
+    head_scale: float = 6.0
+    """The scale b of the heads: α ∈ (e^{−b}, e^{b}) for tanh, (1, e^{b}) for sigmoid."""
+    distance_power: float | None = 4.0
+    """Initial exponent p of a learned monotone map ``Y ↦ Y^p`` (p > 1 learned) applied to Y
+    before the solver, which makes the log-degree solution closer to a fixed-radius graph;
+    None feeds Y unchanged (the paper)."""
+    calibration_components: int = 4
+    """Sigmoids in the learned monotone map from solver weights to edge weights
+    (``φ(0) = 0``, values in [0, 1)); 0 returns the solver weights unchanged (the paper)."""
+    solver_iterations: int = 500
+    """Iteration cap K of Algorithm 1."""
+    solver_tol: float = 1e-5
+    """Relative dual-change tolerance ε of Algorithm 1 (the paper's 1e-5)."""
+    grad_iterations: int | None = 20
+    """Final solver iterations that carry gradient (None = all K; see identifier.solver)."""
+
+    @property
+    def state_dim(self) -> int:
+        """Input state dimension s."""
+        return self.pre_layers[0]
+
+    @property
+    def feature_dim(self) -> int:
+        """Feature dimension c of the trajectories the distances are computed from."""
+        return self.pre_layers[-1] if self.post_layers is None else self.post_layers[-1]
+
+    @classmethod
+    def paper_formation(cls) -> IdentifierConfig:
+        """The paper's formation encoder: [2,5,10,5,1] + [1,2,1], sigmoid heads [1,2,1], b = 5."""
+        return cls(
+            pre_layers=(2, 5, 10, 5, 1),
+            pre_out_tanh=True,
+            residual=False,
+            center=False,
+            post_layers=(1, 2, 1),
+            head_layers=(1, 2, 1),
+            head_out="sigmoid",
+            head_scale=5.0,
+            distance_power=None,
+            calibration_components=0,
+            solver_iterations=2000,
+            grad_iterations=None,
+        )
+
+    @classmethod
+    def paper_flocking(cls) -> IdentifierConfig:
+        """The paper's flocking encoder: [2,4,4,1], no post MLP, tanh heads [1,2,1], b = 3."""
+        return cls(
+            pre_layers=(2, 4, 4, 1),
+            pre_out_tanh=True,
+            residual=False,
+            center=False,
+            post_layers=None,
+            head_layers=(1, 2, 1),
+            head_out="tanh",
+            head_scale=3.0,
+            distance_power=None,
+            calibration_components=0,
+            solver_iterations=2000,
+            grad_iterations=None,
+        )

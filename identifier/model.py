@@ -1,0 +1,152 @@
+"""GraphIdentifier: the self-attention encoder followed by the unrolled Algorithm 1."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from identifier.config import IdentifierConfig
+from identifier.edges import check_finite
+from identifier.encoder import TrajectoryEncoder
+from identifier.solver import SolverState, solve_graph
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Result of :meth:`GraphIdentifier.identify` for a batch.
+
+    Attributes:
+        adj: (B, n, n) identified weighted adjacency (after the calibration, if any).
+        alpha: (B,) the encoder's α.
+        beta: (B,) the encoder's β.
+        solver_state: the solver's final :class:`SolverState` (detached), for warm starts.
+        solver_adj: (B, n, n) the solver's raw weights before calibration.
+    """
+
+    adj: torch.Tensor
+    alpha: torch.Tensor
+    beta: torch.Tensor
+    solver_state: SolverState
+    solver_adj: torch.Tensor
+
+
+class MonotoneCalibration(nn.Module):
+    """Learned monotone map φ from solver weights to edge weights, φ(0) = 0, φ < 1.
+
+    ``φ(w) = Σ_k π_k [σ(a_k w − c_k) − σ(−c_k)] / (1 − σ(−c_k))`` with π = softmax, a_k > 0.
+    Applied elementwise, so it keeps symmetry, zeros and permutation equivariance.
+    """
+
+    def __init__(self, components: int) -> None:
+        super().__init__()
+        self.logit_mix = nn.Parameter(torch.zeros(components))
+        slopes = torch.logspace(0.0, 1.5, components)  # 1 … 31.6
+        self.raw_slope = nn.Parameter(torch.log(torch.expm1(slopes)))
+        self.offset = nn.Parameter(torch.full((components,), 3.0))
+
+    def forward(self, w: torch.Tensor) -> torch.Tensor:
+        """(...,) non-negative weights -> (...,) calibrated weights in [0, 1)."""
+        a = F.softplus(self.raw_slope)
+        c = self.offset
+        base = torch.sigmoid(-c)
+        terms = (torch.sigmoid(a * w.unsqueeze(-1) - c) - base) / (1.0 - base)
+        return (terms * torch.softmax(self.logit_mix, dim=0)).sum(-1)
+
+
+class GraphIdentifier(nn.Module):
+    """Identify the interaction graph of a robot team from a window of its trajectories.
+
+    Any n, any batch size; permutation-equivariant (permuting robots permutes the output).
+
+    Example:
+        >>> model = GraphIdentifier()
+        >>> adj = model(torch.randn(4, 30, 10, 2))  # (B, n, d, s) -> (B, n, n)
+    """
+
+    def __init__(self, config: IdentifierConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or IdentifierConfig()
+        self.encoder = TrajectoryEncoder(self.config)
+        p = self.config.distance_power
+        self.raw_power: nn.Parameter | None = None
+        if p is not None:
+            if p <= 1:
+                raise ValueError(f"distance_power must be > 1 or None, got {p}")
+            self.raw_power = nn.Parameter(torch.log(torch.expm1(torch.tensor(p - 1.0))))
+        k = self.config.calibration_components
+        self.calibration = MonotoneCalibration(k) if k > 0 else None
+
+    @property
+    def distance_power(self) -> torch.Tensor | None:
+        """The learned exponent p > 1 of ``Y ↦ Y^p`` (None when disabled)."""
+        return None if self.raw_power is None else 1.0 + F.softplus(self.raw_power)
+
+    def _check(self, states: torch.Tensor) -> torch.Tensor:
+        if not isinstance(states, torch.Tensor) or states.dim() != 4:
+            shape = tuple(states.shape) if isinstance(states, torch.Tensor) else type(states)
+            raise ValueError(f"states must be a (B, n, d, s) tensor, got {shape}")
+        if states.shape[-1] != self.config.state_dim:
+            raise ValueError(
+                f"states must have s = {self.config.state_dim} state dims, got {states.shape[-1]}"
+            )
+        if states.shape[1] < 2:
+            raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
+        check_finite(states, "states")
+        return states.to(next(self.parameters()).dtype)
+
+    def identify(self, states: torch.Tensor, *, state: SolverState | None = None) -> Identification:
+        """Identify graphs, returning α, β and the solver state as well.
+
+        Args:
+            states: (B, n, d, s) trajectories in physical units (metres).
+            state: optional solver warm start (e.g. the previous window's ``solver_state``);
+                its momentum is restarted because the problem has changed.
+
+        Returns:
+            An :class:`Identification`.
+        """
+        x = self._check(states)
+        _, dist, alpha, beta = self.encoder(x)
+        power = self.distance_power
+        if power is not None:
+            dist = dist.clamp_min(torch.finfo(dist.dtype).tiny) ** power
+        cfg = self.config
+        solver_adj, sstate = solve_graph(
+            dist,
+            alpha,
+            beta,
+            iterations=cfg.solver_iterations,
+            tol=cfg.solver_tol,
+            state=None if state is None else state.restart(),
+            grad_iterations=cfg.grad_iterations,
+            return_state=True,
+        )
+        adj = solver_adj if self.calibration is None else self.calibration(solver_adj)
+        return Identification(adj, alpha, beta, sstate, solver_adj)
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        """(B, n, d, s) trajectories -> (B, n, n) weighted adjacency (symmetric, zero diagonal)."""
+        return self.identify(states).adj
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike[str]) -> GraphIdentifier:
+        """Build a model from a file written by :func:`identifier.checkpoint.save_checkpoint`."""
+        from identifier.checkpoint import load_checkpoint
+
+        ckpt = load_checkpoint(path)
+        raw = dict(ckpt["identifier_config"])
+        for key, val in raw.items():  # tuples become lists in some serialisations
+            if isinstance(val, list):
+                raw[key] = tuple(val)
+        names = {f.name for f in dataclasses.fields(IdentifierConfig)}
+        unknown = set(raw) - names
+        if unknown:
+            raise ValueError(f"checkpoint {path} has unknown identifier_config keys {unknown}")
+        model = cls(IdentifierConfig(**raw))
+        model.load_state_dict(ckpt["model"])
+        return model
