@@ -32,7 +32,7 @@ class SwarmConfig:
 
     dt: float = 0.04
     """Seconds of simulated time per env step (the paper's Euler step)."""
-    substeps: int = 4
+    substeps: int = 8
     """Physics substeps per env step; each substep lasts ``dt / substeps`` seconds (constant)."""
     robot_radius: float = 0.05
     """Radius of each circular robot body, in metres (small: close to the paper's point masses)."""
@@ -52,6 +52,8 @@ class SwarmConfig:
     """pymunk space damping: fraction of velocity kept per second (1.0 = no drag)."""
     process_noise_std: float = 0.0
     """Std of i.i.d. Gaussian acceleration noise added per robot and axis each step, in m/s²."""
+    solver_iterations: int = 10
+    """pymunk contact-solver iterations per substep (pymunk default)."""
     collision_slop: float = 0.001
     """pymunk allowed overlap between shapes, in metres (pymunk's default 0.1 m is far too big)."""
 
@@ -71,6 +73,12 @@ class SwarmConfig:
             isinstance(self.n_neighbors, int) and self.n_neighbors >= 1,
             "n_neighbors",
             self.n_neighbors,
+            "an int >= 1",
+        )
+        _check(
+            isinstance(self.solver_iterations, int) and self.solver_iterations >= 1,
+            "solver_iterations",
+            self.solver_iterations,
             "an int >= 1",
         )
         for name in ("elasticity", "damping"):

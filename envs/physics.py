@@ -42,6 +42,7 @@ class World:
         space.gravity = (0.0, 0.0)
         space.damping = config.damping
         space.collision_slop = config.collision_slop
+        space.iterations = config.solver_iterations
         self._add_walls(space)
         self.bodies: list[pymunk.Body] = []
         vel = np.zeros_like(pos) if vel is None else vel

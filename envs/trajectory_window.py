@@ -117,7 +117,7 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
         order = (np.arange(self.length) + self._count) % self.length  # oldest first
         states = self._states[order].transpose(1, 0, 2).copy()
         if self.target == "mean":
-            adj = self._graphs.mean(axis=0)
+            adj = self._graphs[order].mean(axis=0)  # same summation order as oldest-first
         else:
             adj = self._graphs[(self._count - 1) % self.length].copy()
         return states, adj
