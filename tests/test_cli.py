@@ -1,0 +1,99 @@
+"""Every field of every subcommand's config parses from the command line (no dead flags)."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+import types
+import typing
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from training.cli import SUBCOMMANDS, parse
+
+
+def _leaves(cls: type, prefix: str = "") -> Iterator[tuple[str, Any, Any]]:
+    """(dotted path, type, default) of every leaf field of a nested config dataclass."""
+    hints = typing.get_type_hints(cls)
+    default_obj = cls()
+    for f in dataclasses.fields(cls):
+        kind = hints[f.name]
+        value = getattr(default_obj, f.name)
+        if dataclasses.is_dataclass(kind):
+            yield from _leaves(kind, f"{prefix}{f.name}.")  # type: ignore[arg-type]
+        else:
+            yield f"{prefix}{f.name}", kind, value
+
+
+def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
+    """Command-line tokens for a value different from ``default``, and that value."""
+    origin = typing.get_origin(kind)
+    args = typing.get_args(kind)
+    if origin is typing.Literal:
+        choice = next(a for a in args if a != default)
+        return [str(choice)], choice
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        fallback = {int: 0, float: 0.0, str: ""}.get(inner[0], ())
+        return _other_value(inner[0], fallback if default is None else default)
+    if origin is tuple:
+        elem = args[0]
+        n = max(len(default), 2) if args[-1] is Ellipsis else len(args)
+        values = tuple(elem(3 + i) if elem is int else 0.125 * (i + 1) for i in range(n))
+        return [str(v) for v in values], values
+    if kind is bool:
+        return [], not default
+    if kind is int:
+        return [str(default + 7)], default + 7
+    if kind is float:
+        value = default * 2 + 0.5
+        return [repr(value)], value
+    if kind is str:
+        return ["some-value"], "some-value"
+    raise AssertionError(f"no test value for {kind!r}")
+
+
+def _cases() -> Iterator[tuple[str, str, Any, Any]]:
+    for name, cls in SUBCOMMANDS.items():
+        for path, kind, default in _leaves(cls):
+            yield name, path, kind, default
+
+
+@pytest.mark.parametrize(("command", "path", "kind", "default"), list(_cases()))
+def test_every_field_parses(command: str, path: str, kind: Any, default: Any) -> None:
+    tokens, expected = _other_value(kind, default)
+    flag = "--" + path.replace("_", "-")
+    if kind is bool:
+        head, _, last = flag.rpartition(".")
+        flag = (
+            flag
+            if expected
+            else (f"{head}.no-{last}" if head else "--no-" + flag.removeprefix("--"))
+        )
+    cfg = parse([command, flag, *tokens])
+    value: Any = cfg
+    for part in path.split("."):
+        value = getattr(value, part)
+    assert value == expected
+    assert value != default
+
+
+def test_help_lists_every_field() -> None:
+    for name, cls in SUBCOMMANDS.items():
+        out = subprocess.run(
+            [sys.executable, "-m", "training.cli", name, "--help"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for path, _, _ in _leaves(cls):
+            assert "--" + path.replace("_", "-") in out, f"{name} --help misses {path}"
+
+
+def test_unknown_flag_is_rejected() -> None:
+    with pytest.raises(SystemExit) as exc:
+        parse(["train", "--no-such-flag", "1"])
+    assert exc.value.code != 0

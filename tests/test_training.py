@@ -1,0 +1,166 @@
+"""Online training end to end at toy size: learning, recording, checkpoints and resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun.chunk as rc
+import torch
+
+import envs
+from identifier import GraphIdentifier, IdentifierConfig
+from training.checkpointing import load_training_state
+from training.config import EpisodeConfig, EvalConfig, OnlineConfig
+from training.heldout import draw_episode
+from training.online import build_model, train_online
+from training.rerun_logger import rerun_executable
+from training.runtime import episode_rng
+
+ENTITIES = {
+    "/world/robots",
+    "/world/trails",
+    "/world/edges/true",
+    "/world/edges/identified",
+    "/graph/identified",
+    "/adjacency/true",
+    "/adjacency/identified",
+    "/adjacency/error",
+    "/config",
+}
+SCALARS = {"loss", "mae", "f1", "alpha", "beta", "solver_iterations"}
+
+
+def tiny_config(tmp_path: Path, **overrides: object) -> OnlineConfig:
+    cfg = OnlineConfig(
+        env="flocking",
+        steps=6,
+        seed=3,
+        window=4,
+        eval_every=3,
+        checkpoint_every=3,
+        log_every=1,
+        rerun=f"save:{tmp_path / 'rec.rrd'}",
+        run_root=str(tmp_path / "runs"),
+        name="tiny",
+        progress=False,
+        device="cpu",
+        episodes=EpisodeConfig(n_robots=(5,), max_cycles=40),
+        evaluation=EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=2),
+        identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5),
+    )
+    return dataclasses.replace(cfg, **overrides)
+
+
+def _rows(run_dir: Path, split: str) -> list[dict]:
+    lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    return [r for r in map(json.loads, lines) if r["split"] == split]
+
+
+def test_tiny_run_learns_something(tmp_path: Path) -> None:
+    cfg = tiny_config(tmp_path)
+    initial = build_model(cfg, torch.device("cpu")).state_dict()
+    result = train_online(cfg)
+    train = _rows(result.run_dir, "train")
+    assert [r["step"] for r in train] == list(range(1, 7))
+    assert all(np.isfinite(r["loss"]) and r["loss"] >= 0 for r in train)
+    final = GraphIdentifier.from_checkpoint(result.run_dir / "checkpoint.pt").state_dict()
+    changed = [k for k in initial if not torch.equal(initial[k], final[k])]
+    assert changed, "no parameter changed in 6 updates"
+    evals = _rows(result.run_dir, "eval")
+    assert [r["step"] for r in evals] == [3, 6]
+    for key in ("mae", "l1_sum", "f1", "auroc", "l1_sum_empty"):
+        assert np.isfinite(evals[-1][key]), key
+
+
+def _chunks(path: Path) -> dict[str, list]:
+    reader = rc.RrdReader(str(path))
+    store = reader.recordings()[0]
+    out: dict[str, list] = {}
+    for chunk in reader.stream(store=store):
+        out.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    return out
+
+
+def _column(batch, suffix: str) -> list:
+    names = [n for n in batch.schema.names if n.endswith(suffix)]
+    return batch.column(names[0]).to_pylist() if names else []
+
+
+def test_recording_holds_every_entity_and_the_model_output(tmp_path: Path) -> None:
+    """The edges logged at step S are the model's output at step S (θ after S−1 updates)."""
+    steps = 5
+    before = train_online(tiny_config(tmp_path / "a", steps=steps - 1, rerun="none"))
+    after = train_online(tiny_config(tmp_path / "b", steps=steps))
+    chunks = _chunks(after.recording)
+    assert ENTITIES <= set(chunks)
+    for name in SCALARS:
+        assert f"/metrics/train/{name}" in chunks, name
+    assert {"/metrics/eval/f1", "/metrics/eval/auroc", "/metrics/eval/mae"} <= set(chunks)
+
+    # Reproduce step S by hand: θ and the warm start after S−1 updates, window S.
+    cfg = tiny_config(tmp_path)
+    model = build_model(cfg, torch.device("cpu"))
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    _, solver_state, _ = load_training_state(before.run_dir, model, optimizer)
+    episode = draw_episode(cfg.env, cfg.episodes, episode_rng(cfg.seed, 0))
+    env = envs.FlockingEnv(episode.n_robots, max_cycles=cfg.episodes.max_cycles)
+    win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
+    win.reset(seed=episode.seed, options=episode.options)
+    policy = envs.FlockingPolicy()
+    for _ in range(steps + cfg.window - 1):
+        win.step(policy(env))
+    states, _ = win.window()
+    with torch.no_grad():
+        out = model.identify(torch.from_numpy(states).float()[None], state=solver_state)
+    adj = out.adj[0].numpy()
+    thr = cfg.evaluation.threshold
+    expected = {
+        (f"robot_{i}", f"robot_{j}")
+        for i in range(adj.shape[0])
+        for j in range(i + 1, adj.shape[0])
+        if adj[i, j] > thr
+    }
+    logged = {}
+    for batch in chunks["/graph/identified"]:
+        for step, edges in zip(
+            _column(batch, "step"), _column(batch, "GraphEdges:edges"), strict=True
+        ):
+            logged[step] = {tuple(sorted((e["first"], e["second"]))) for e in edges or []}
+    assert logged[steps] == {tuple(sorted(e)) for e in expected}
+
+
+def test_rrd_verify_passes(tmp_path: Path) -> None:
+    result = train_online(tiny_config(tmp_path, steps=3))
+    proc = subprocess.run(
+        [rerun_executable(), "rrd", "verify", str(result.recording)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_resume_equals_uninterrupted(tmp_path: Path) -> None:
+    straight = train_online(tiny_config(tmp_path / "straight", rerun="none"))
+    cut = tiny_config(tmp_path / "cut", rerun="none", steps=4)
+    first = train_online(cut)
+    assert first.step == 4
+    resumed = train_online(dataclasses.replace(cut, steps=6, resume=str(first.run_dir)))
+    assert resumed.step == 6
+    a = GraphIdentifier.from_checkpoint(straight.run_dir / "checkpoint.pt").state_dict()
+    b = GraphIdentifier.from_checkpoint(resumed.run_dir / "checkpoint.pt").state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert _rows(straight.run_dir, "train") == _rows(resumed.run_dir, "train")
+
+
+def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "config.json").write_text(json.dumps({"env": "flocking"}))
+    cfg = tiny_config(tmp_path, resume=str(tmp_path / "empty"))
+    with pytest.raises(FileNotFoundError, match=re.escape("no checkpoint.pt")):
+        train_online(cfg)

@@ -1,0 +1,88 @@
+"""Training-state checkpoints: the model checkpoint plus optimiser, counters and warm start.
+
+The file format is `identifier.checkpoint`'s (loaded with ``weights_only=True``, so it
+never executes code); training adds its own keys next to the model's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from identifier import GraphIdentifier
+from identifier.checkpoint import load_checkpoint, save_checkpoint
+from identifier.solver import SolverState
+
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where a run stands: enough to continue exactly where it stopped.
+
+    Attributes:
+        step: optimiser updates done.
+        episode: index of the episode in progress.
+        episode_step: env steps already taken in that episode.
+    """
+
+    step: int = 0
+    episode: int = 0
+    episode_step: int = 0
+
+
+def _state_to_dict(state: SolverState | None) -> dict | None:
+    if state is None:
+        return None
+    return {f.name: getattr(state, f.name) for f in dataclasses.fields(state)}
+
+
+def save_training_state(
+    run_dir: Path,
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    progress: Progress,
+    *,
+    config: dict,
+    solver_state: SolverState | None,
+) -> Path:
+    """Write ``run_dir/checkpoint.pt`` atomically and return its path."""
+    path = run_dir / CHECKPOINT_NAME
+    save_checkpoint(
+        path,
+        model,
+        run_config=config,
+        optimizer=optimizer.state_dict(),
+        progress=dataclasses.asdict(progress),
+        solver_state=_state_to_dict(solver_state),
+    )
+    return path
+
+
+def load_training_state(
+    run_dir: Path, model: GraphIdentifier, optimizer: torch.optim.Optimizer
+) -> tuple[Progress, SolverState | None, dict]:
+    """Restore model and optimiser in place from ``run_dir/checkpoint.pt``.
+
+    Returns:
+        the progress counters, the solver warm start and the run's saved config dict.
+
+    Raises:
+        FileNotFoundError: if the run directory holds no checkpoint.
+        ValueError: if the file is not a swarmgraph training checkpoint.
+    """
+    path = run_dir / CHECKPOINT_NAME
+    if not path.is_file():
+        raise FileNotFoundError(f"--resume {str(run_dir)!r}: no {CHECKPOINT_NAME} in it")
+    data = load_checkpoint(path)
+    for key in ("run_config", "optimizer", "progress"):
+        if key not in data:
+            raise ValueError(f"{str(path)!r} is a model checkpoint without training state ({key})")
+    model.load_state_dict(data["model"])
+    optimizer.load_state_dict(data["optimizer"])
+    raw = data.get("solver_state")
+    state = SolverState(**raw) if raw is not None else None
+    return Progress(**data["progress"]), state, data["run_config"]

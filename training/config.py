@@ -1,0 +1,231 @@
+"""Frozen run configurations, parsed from the command line in one place (`training.cli`).
+
+Every field has a docstring: tyro turns them into ``--help``. Derived values are
+properties, never fields mutated after parsing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Literal
+
+from identifier import IdentifierConfig
+
+EnvName = Literal["flocking", "formation"]
+Device = Literal["auto", "cpu", "cuda"]
+Target = Literal["mean", "last"]
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """How training episodes are randomised (all draws from the run's one seed)."""
+
+    n_robots: tuple[int, ...] = (10, 20, 30)
+    """Robot counts drawn per episode (a new env instance is built when the count changes)."""
+    desired_distance: tuple[float, float] = (0.6, 1.0)
+    """Flocking: desired inter-robot distance range, metres (uniform draw per episode)."""
+    spawn_size: tuple[float, float] = (2.0, 5.0)
+    """Flocking: side of the square spawn box range, metres (uniform draw per episode)."""
+    edge_probability: tuple[float, float] = (0.1, 0.4)
+    """Formation: Erdős–Rényi edge probability range (uniform draw per episode)."""
+    max_cycles: int = 150
+    """Env steps per episode (150 × 0.04 s = the paper's 6 s flocking episodes)."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The fixed, seeded held-out set: other robot counts and densities than training."""
+
+    n_robots: tuple[int, ...] = (15, 40)
+    """Held-out robot counts."""
+    desired_distance: tuple[float, ...] = (0.7, 0.9)
+    """Flocking: held-out desired distances, metres (one episode per value and robot count)."""
+    spawn_size: float = 4.0
+    """Flocking: held-out spawn box side, metres."""
+    edge_probability: tuple[float, ...] = (0.15, 0.3)
+    """Formation: held-out edge probabilities."""
+    windows_per_episode: int = 6
+    """Windows taken per held-out episode, evenly spaced in time."""
+    seed_offset: int = 1_000_003
+    """Added to the run seed for the held-out set, so it never overlaps training episodes."""
+    threshold: float = 0.1
+    """Edge threshold for F1: pairs with weight above it count as edges (truth and prediction)."""
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """`swarmgraph train`: online identification against a live env, streamed to Rerun."""
+
+    env: EnvName = "flocking"
+    """Which environment to identify."""
+    steps: int = 1500
+    """Optimiser updates (one per env step once the window is full)."""
+    seed: int = 0
+    """The one seed every generator of the run is derived from."""
+    window: int = 10
+    """Window length d, env steps (paper: 10)."""
+    target: Target = "mean"
+    """Target graph over the window (paper: the mean)."""
+    lr: float = 3e-3
+    """Adam learning rate (paper: 1e-3; 3e-3 reaches the F1 target within the default budget)."""
+    lr_final_fraction: float = 0.1
+    """Cosine-decay the learning rate to this fraction of ``lr`` by the last update (1: none)."""
+    grad_clip: float = 10.0
+    """Global gradient-norm clip (0 disables)."""
+    eval_every: int = 200
+    """Held-out evaluation period, in updates (0 disables periodic evaluation)."""
+    checkpoint_every: int = 200
+    """Checkpoint period, in updates (a final checkpoint is always written)."""
+    log_every: int = 2
+    """Rerun logging period for robots and graphs, in updates."""
+    rerun: str = "save"
+    """Rerun sink: save | save:PATH | serve | connect:URL | none (save: runs/NAME/recording.rrd)."""
+    run_root: str = "runs"
+    """Folder holding run directories."""
+    name: str | None = None
+    """Run name (default: <env>-seed<seed>)."""
+    resume: str | None = None
+    """A run directory to continue from its last checkpoint (same step counter and RNG)."""
+    device: Device = "auto"
+    """auto | cpu | cuda, resolved once at start-up."""
+    progress: bool = True
+    """Show a progress bar."""
+    episodes: EpisodeConfig = field(default_factory=EpisodeConfig)
+    """Training episode randomisation."""
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
+    """Held-out evaluation set."""
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
+    """The identifier (encoder + solver)."""
+
+    def lr_at(self, step: int) -> float:
+        """Learning rate of update ``step`` (0-based): a pure function, so resume needs no state."""
+        progress = min(step / max(self.steps - 1, 1), 1.0)
+        scale = self.lr_final_fraction + (1 - self.lr_final_fraction) * 0.5 * (
+            1 + math.cos(math.pi * progress)
+        )
+        return self.lr * scale
+
+    @property
+    def run_name(self) -> str:
+        """The run directory's name."""
+        return self.name or f"{self.env}-seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """`swarmgraph record`: write a dataset of windows and ground-truth graphs (docs/datasets.md)."""
+
+    source: Literal["flocking", "formation", "gaussian"] = "flocking"
+    """flocking | formation: scripted env episodes through TrajectoryWindow; gaussian: the
+    paper's sampler, an Erdős–Rényi graph G(n, p) and x ~ N(0, L⁺ + σI), one window per graph."""
+    n_episodes: int = 100
+    """Episodes to record (env sources), or graphs to draw (gaussian)."""
+    windows_per_episode: int = 10
+    """Env sources: windows taken per episode, evenly spaced in time."""
+    window: int = 10
+    """Env sources: window length d, env steps (paper: 10)."""
+    target: Literal["mean", "last"] = "mean"
+    """Env sources: target graph over the window (paper: the mean)."""
+    samples: int = 10_000
+    """Gaussian source: samples d per window (paper: 10000)."""
+    sigma: float = 0.1
+    """Gaussian source: isotropic variance σ added to L⁺ (paper: 0.1)."""
+    seed: int = 0
+    """The one seed every episode and graph is drawn from (episode i uses episode_rng(seed, i))."""
+    out: str | None = None
+    """Dataset directory to write (default: datasets/<source>-seed<seed>)."""
+    overwrite: bool = False
+    """Replace an existing dataset at ``out`` (otherwise a non-empty ``out`` is an error)."""
+    chunk_size: int = 512
+    """Windows per chunk file at most; windows are grouped by robot count n."""
+    max_chunk_mb: float = 256.0
+    """A chunk is also closed once its arrays reach this many MiB (bounds memory use)."""
+    progress: bool = True
+    """Show a progress bar."""
+    episodes: EpisodeConfig = field(default_factory=EpisodeConfig)
+    """Episode randomisation, drawn as in online training (gaussian: n_robots, edge_probability)."""
+
+    @property
+    def out_dir(self) -> str:
+        """The dataset directory."""
+        return self.out or f"datasets/{self.source}-seed{self.seed}"
+
+
+@dataclass(frozen=True)
+class OfflineConfig:
+    """`swarmgraph train-offline`: minibatch training from recorded datasets."""
+
+    datasets: tuple[str, ...] = ("datasets/flocking-seed0",)
+    """Dataset directories to train from (written by `swarmgraph record`)."""
+    heldout: str | None = None
+    """A held-out dataset directory; None splits ``heldout_fraction`` off the training data."""
+    heldout_fraction: float = 0.1
+    """Fraction of every training chunk's windows held out when ``heldout`` is None (0: none)."""
+    heldout_max_windows: int = 256
+    """At most this many held-out windows are evaluated (the first ones, in file order)."""
+    steps: int = 2000
+    """Optimiser updates (one per minibatch)."""
+    batch_size: int = 16
+    """Windows per minibatch (all of one robot count n), summed over processes."""
+    seed: int = 0
+    """The one seed of the run: model initialisation, held-out split and minibatch order."""
+    lr: float = 3e-3
+    """Adam learning rate."""
+    grad_clip: float = 10.0
+    """Global gradient-norm clip (0 disables)."""
+    eval_every: int = 200
+    """Held-out evaluation period, in updates (0 disables periodic evaluation)."""
+    checkpoint_every: int = 200
+    """Checkpoint period, in updates (a final checkpoint is always written)."""
+    threshold: float = 0.1
+    """Edge threshold for F1 in the held-out evaluation."""
+    cache_mb: float = 1024.0
+    """Decoded chunks kept in memory, MiB per dataset (least recently used are dropped)."""
+    run_root: str = "runs"
+    """Folder holding run directories."""
+    name: str | None = None
+    """Run name (default: offline-seed<seed>)."""
+    resume: str | None = None
+    """A run directory to continue from its last checkpoint (same step counter and order)."""
+    device: Device = "auto"
+    """auto | cpu | cuda, resolved once at start-up (under torchrun: cuda:LOCAL_RANK)."""
+    progress: bool = True
+    """Show a progress bar (rank 0 only)."""
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
+    """The identifier (encoder + solver)."""
+
+    @property
+    def run_name(self) -> str:
+        """The run directory's name."""
+        return self.name or f"offline-seed{self.seed}"
+
+
+def to_dict(cfg: object) -> dict:
+    """A JSON-friendly dict of a (nested) config dataclass."""
+    assert dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(cls: type, data: dict):  # returns an instance of cls
+    """Rebuild a (nested) config dataclass from `to_dict` output; lists become tuples.
+
+    Raises:
+        ValueError: if the dict holds a field the dataclass does not have.
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields in saved config: {sorted(unknown)}")
+    kwargs = {}
+    for name, value in data.items():
+        kind = hints.get(name)
+        if isinstance(value, dict) and dataclasses.is_dataclass(kind):
+            value = from_dict(kind, value)  # type: ignore[arg-type]
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[name] = value
+    return cls(**kwargs)

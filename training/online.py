@@ -1,0 +1,245 @@
+"""`swarmgraph train`: identify the interaction graph online, against a live env, into Rerun.
+
+The env runs under its scripted policy through `envs.TrajectoryWindow`; every env step
+once the window is full gives one window and one Adam update of the identifier against
+the env's ground-truth graph. Episodes are randomised from the run seed; every random
+draw is a pure function of (seed, episode index), so ``--resume`` replays the episode in
+progress up to the checkpoint and continues exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+import envs
+from identifier import GraphIdentifier, SolverState, metrics
+
+from .checkpointing import Progress, load_training_state, save_training_state
+from .config import OnlineConfig, from_dict, to_dict
+from .heldout import WindowBatch, build_heldout, draw_episode, evaluate, make_env
+from .metrics_log import MetricsLog
+from .runtime import episode_rng, model_generator, prepare_run_dir, resolve_device
+from .step import train_step
+
+
+@dataclass
+class TrainResult:
+    """What a finished run leaves behind."""
+
+    run_dir: Path
+    step: int
+    final_eval: dict[str, float]
+    recording: Path | None
+    history: list[dict] = field(default_factory=list)
+
+
+def build_model(cfg: OnlineConfig, device: torch.device) -> GraphIdentifier:
+    """The identifier, initialised from the run seed only."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(int(model_generator(cfg.seed).initial_seed()))
+        model = GraphIdentifier(cfg.identifier)
+    return model.to(device)
+
+
+def _open_logger(cfg: OnlineConfig, run_dir: Path, start_step: int):
+    from .rerun_logger import RerunLogger
+
+    spec = cfg.rerun
+    if spec == "save" and start_step > 0:  # keep the first part of a resumed run's recording
+        spec = f"save:{run_dir / f'recording-from-{start_step}.rrd'}"
+    return RerunLogger.from_spec(
+        spec,
+        run_dir=run_dir,
+        recording_id=cfg.run_name,
+        edge_threshold=cfg.evaluation.threshold,
+    )
+
+
+def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
+    """Run online training as configured; see the module docstring.
+
+    Args:
+        cfg: the run configuration.
+        logger: an injected `training.rerun_logger.RerunLogger` (tests); by default one
+            is opened from ``cfg.rerun``.
+    """
+    device = resolve_device(cfg.device)
+    if cfg.resume is not None:
+        run_dir = Path(cfg.resume)
+        saved = json.loads((run_dir / "config.json").read_text())
+        cfg = from_dict(OnlineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
+    else:
+        run_dir = Path(cfg.run_root) / cfg.run_name
+    prepare_run_dir(run_dir)
+    (run_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=2))
+
+    model = build_model(cfg, device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    progress, solver_state = Progress(), None
+    if cfg.resume is not None:
+        progress, solver_state, _ = load_training_state(run_dir, model, optimizer)
+    log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
+    heldout = build_heldout(
+        cfg.env,
+        cfg.evaluation,
+        seed=cfg.seed,
+        length=cfg.window,
+        target=cfg.target,
+        max_cycles=cfg.episodes.max_cycles,
+    )
+    own_logger = logger is None
+    logger = logger if logger is not None else _open_logger(cfg, run_dir, progress.step)
+    logger.log_config(to_dict(cfg))
+    loop = _Loop(cfg, model, optimizer, device, heldout, logger, log, run_dir)
+    try:
+        loop.run(progress, solver_state)
+    finally:
+        if own_logger:
+            logger.close()
+        log.close()
+    recording = getattr(logger, "path", None)
+    return TrainResult(run_dir, loop.progress.step, loop.last_eval, recording, log.rows)
+
+
+class _Loop:
+    """The training loop's state between updates (kept small and explicit)."""
+
+    def __init__(self, cfg, model, optimizer, device, heldout, logger, log, run_dir) -> None:
+        self.cfg: OnlineConfig = cfg
+        self.model: GraphIdentifier = model
+        self.optimizer = optimizer
+        self.device = device
+        self.heldout: list[WindowBatch] = heldout
+        self.logger = logger
+        self.log: MetricsLog = log
+        self.run_dir: Path = run_dir
+        self.progress = Progress()
+        self.last_eval: dict[str, float] = {}
+        self.solver_state: SolverState | None = None
+
+    def run(self, progress: Progress, solver_state: SolverState | None) -> None:
+        cfg = self.cfg
+        self.progress = progress
+        bar = tqdm(total=cfg.steps, initial=progress.step, disable=not cfg.progress, unit="upd")
+        started, started_step = time.perf_counter(), progress.step
+        env, env_n = None, -1
+        while self.progress.step < cfg.steps:
+            episode = draw_episode(cfg.env, cfg.episodes, episode_rng(cfg.seed, progress.episode))
+            if episode.n_robots != env_n:  # possible_agents is fixed per instance
+                if env is not None:
+                    env.close()
+                env, policy = make_env(cfg.env, episode.n_robots, cfg.episodes.max_cycles)
+                env_n = episode.n_robots
+            win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
+            win.reset(seed=episode.seed, options=episode.options)
+            skip = self.progress.episode_step  # > 0 only right after a resume
+            t = 0
+            while win.agents and self.progress.step < cfg.steps:
+                win.step(policy(env))
+                t += 1
+                if not win.ready or t <= skip:
+                    continue
+                solver_state = self._update(env, win, t, solver_state, bar, started, started_step)
+                self.solver_state = solver_state
+            if not win.agents:  # the episode ended: the next one starts cold
+                self.progress = Progress(self.progress.step, self.progress.episode + 1, 0)
+                solver_state = None
+        bar.close()
+        if env is not None:
+            env.close()
+        if not self.last_eval or self.last_eval.get("step") != self.progress.step:
+            self._evaluate()
+        save_training_state(
+            self.run_dir,
+            self.model,
+            self.optimizer,
+            self.progress,
+            config=to_dict(cfg),
+            solver_state=self.solver_state,
+        )
+
+    def _update(self, env, win, t, solver_state, bar, started, started_step):
+        cfg = self.cfg
+        for group in self.optimizer.param_groups:
+            group["lr"] = cfg.lr_at(self.progress.step)
+        states_np, target_np = win.window()
+        states = torch.from_numpy(states_np).to(self.device, torch.float32)[None]
+        target = torch.from_numpy(target_np).to(self.device, torch.float32)[None]
+        out = train_step(
+            self.model,
+            self.optimizer,
+            states,
+            target,
+            solver_state=solver_state,
+            grad_clip=cfg.grad_clip,
+        )
+        step = self.progress.step + 1
+        self.progress = Progress(step, self.progress.episode, t)
+        thr = cfg.evaluation.threshold
+        f1 = float(metrics.f1(out.adj_hat, target, threshold=thr)[0])
+        rate = (step - started_step) / max(time.perf_counter() - started, 1e-9)
+        row = {
+            "loss": out.loss,
+            "f1": f1,
+            "mae": float(metrics.mae(out.adj_hat, target)[0]),
+            "alpha": float(out.alpha[0]),
+            "beta": float(out.beta[0]),
+            "solver_iterations": float(out.iterations.float().mean()),
+            "n_robots": float(env.n_robots),
+        }
+        self.log.write(step, "train", row)
+        self.logger.log_scalars(step, {**row, "steps_per_s": rate}, group="train")
+        if step % cfg.log_every == 0:
+            self.logger.log_step(
+                step=step,
+                sim_time=env.sim_time,
+                positions=env.joint_state()[:, :2],
+                true_adj=target_np,
+                pred_adj=out.adj_hat[0].double().cpu().numpy(),
+            )
+        bar.update(1)
+        bar.set_postfix(loss=f"{out.loss:.3g}", f1=f"{f1:.2f}", ups=f"{rate:.1f}")
+        if cfg.eval_every and step % cfg.eval_every == 0:
+            self._evaluate()
+        if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
+            save_training_state(
+                self.run_dir,
+                self.model,
+                self.optimizer,
+                self.progress,
+                config=to_dict(cfg),
+                solver_state=out.solver_state,
+            )
+        return out.solver_state
+
+    def _evaluate(self) -> None:
+        values = evaluate(self.model, self.heldout, threshold=self.cfg.evaluation.threshold)
+        step = self.progress.step
+        self.log.write(step, "eval", values)
+        self.logger.log_scalars(step, values, group="eval")
+        self.last_eval = {**values, "step": step}
+
+
+def summary(result: TrainResult) -> str:
+    """The lines `swarmgraph train` prints when it ends."""
+    ev = result.final_eval
+    lines = [
+        f"run directory: {result.run_dir}",
+        f"updates: {result.step}",
+        "held-out: "
+        + ", ".join(
+            f"{k}={ev[k]:.4g}" for k in ("f1", "f1_at_k", "auroc", "mae", "l1_sum", "l1_sum_empty")
+        ),
+    ]
+    if result.recording is not None:
+        lines.append(f"open the recording: .venv/bin/rerun {result.recording}")
+    return "\n".join(lines)
+
+
+__all__ = ["TrainResult", "summary", "train_online"]

@@ -1,0 +1,91 @@
+"""Run-time plumbing resolved once per run: device, generators, run directory, atomic writes."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import torch
+
+MIN_FREE_BYTES = 64 * 2**20
+"""A run refuses to start with less free disk than this in its run directory."""
+
+
+def resolve_device(device: str) -> torch.device:
+    """Turn ``auto | cpu | cuda`` into a `torch.device`, once, at start-up.
+
+    Raises:
+        ValueError: for an unknown name, or ``cuda`` on a machine without CUDA.
+    """
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cpu":
+        return torch.device("cpu")
+    if device == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError("device='cuda' was requested but torch.cuda.is_available() is False")
+        return torch.device("cuda")
+    raise ValueError(f"device must be 'auto', 'cpu' or 'cuda', got {device!r}")
+
+
+def episode_rng(seed: int, episode: int) -> np.random.Generator:
+    """The generator that randomises training episode ``episode`` of a run seeded ``seed``.
+
+    A pure function of (seed, episode), so a resumed run redraws exactly the same
+    episodes as an uninterrupted one.
+    """
+    return np.random.default_rng(np.random.SeedSequence([seed, 0, episode]))
+
+
+def model_generator(seed: int) -> torch.Generator:
+    """The torch generator that initialises the model's parameters."""
+    gen = torch.Generator()
+    gen.manual_seed(int(np.random.SeedSequence([seed, 1]).generate_state(1)[0]))
+    return gen
+
+
+def prepare_run_dir(path: Path) -> Path:
+    """Create the run directory and prove now, not after an hour, that it can be written.
+
+    Raises:
+        RuntimeError: if the directory cannot be created or written, or the disk is full.
+    """
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-") as probe:
+            probe.write(b"x" * 4096)
+            probe.flush()
+            os.fsync(probe.fileno())
+    except OSError as exc:
+        raise RuntimeError(f"run directory {str(path)!r} is not writable: {exc}") from exc
+    free = shutil.disk_usage(path).free
+    if free < MIN_FREE_BYTES:
+        raise RuntimeError(
+            f"run directory {str(path)!r} has only {free / 2**20:.1f} MiB free; "
+            f"need at least {MIN_FREE_BYTES / 2**20:.0f} MiB"
+        )
+    return path
+
+
+def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
+    """Write a file so that a crash leaves either the old file or the new one, never half.
+
+    ``write`` receives a binary file object in the same directory; it is fsynced and
+    renamed over ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
