@@ -14,8 +14,8 @@ from identifier.solver import SolverState, objective, solve_graph
 
 __all__ = [
     "GraphIdentifier",
-    "IdentifierConfig",
     "Identification",
+    "IdentifierConfig",
     "SolverState",
     "baselines",
     "checkpoint",

@@ -65,7 +65,7 @@ def kalofolias_theta(dist: torch.Tensor, avg_degree: float) -> torch.Tensor:
         (B,) θ.
     """
     n = dist.shape[-1]
-    k = int(round(avg_degree))
+    k = round(avg_degree)
     if not 1 <= k <= n - 2:
         raise ValueError(f"avg_degree must be in [1, n - 2] = [1, {n - 2}], got {avg_degree}")
     inf = torch.full((n,), float("inf"), dtype=dist.dtype, device=dist.device)
@@ -102,16 +102,21 @@ def distance_threshold(traj: torch.Tensor, radius: float = 1.2) -> torch.Tensor:
     return _out((dist <= radius).to(x.dtype), squeeze)
 
 
-def partial_correlation(traj: torch.Tensor) -> torch.Tensor:
-    """|partial correlation| between nodes, from the pseudo-inverse of the sample covariance.
+def partial_correlation(traj: torch.Tensor, ridge: float = 1e-3) -> torch.Tensor:
+    """|partial correlation| between nodes, from the inverse of the ridge-regularised sample
+    covariance ``C + ridge·mean(diag C)·I`` (short windows make C singular).
 
     Samples are the d·s (time step, dimension) pairs, each node's series centred per dimension.
     """
+    if not ridge > 0:
+        raise ValueError(f"ridge must be > 0, got {ridge}")
     x, squeeze = _batched(traj)
     x = x - x.mean(dim=2, keepdim=True)
     flat = x.flatten(start_dim=2)  # (B, n, d*s)
     cov = flat @ flat.transpose(1, 2) / flat.shape[-1]
-    prec = torch.linalg.pinv(cov, hermitian=True)
+    eye = torch.eye(cov.shape[-1], dtype=cov.dtype, device=cov.device)
+    scale = torch.diagonal(cov, dim1=1, dim2=2).mean(-1).clamp_min(1e-12).view(-1, 1, 1)
+    prec = torch.linalg.inv(cov + ridge * scale * eye)
     diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(x.dtype).tiny)
     pcorr = -prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))
     return _out(pcorr.abs(), squeeze)

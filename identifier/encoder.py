@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import torch
@@ -14,7 +15,7 @@ from identifier.edges import pairwise_sq_dists
 def mlp(layers: tuple[int, ...], *, out_tanh: bool, zero_last: bool = False) -> nn.Sequential:
     """Fully connected net with tanh between layers (and after the last if ``out_tanh``)."""
     mods: list[nn.Module] = []
-    for k, (a, b) in enumerate(zip(layers[:-1], layers[1:], strict=True)):
+    for k, (a, b) in enumerate(itertools.pairwise(layers)):
         mods.append(nn.Linear(a, b))
         if k < len(layers) - 2 or out_tanh:
             mods.append(nn.Tanh())

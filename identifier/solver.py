@@ -22,6 +22,7 @@ next window never backpropagates into the previous one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import torch
 
@@ -55,7 +56,9 @@ class SolverState:
         )
 
 
-def _check_param(x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor) -> torch.Tensor:
+def _check_param(
+    x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor
+) -> torch.Tensor:
     t = torch.as_tensor(x, dtype=like.dtype, device=like.device)
     if t.dim() == 0:
         t = t.expand(batch)
@@ -181,7 +184,7 @@ class _Iterate:
 @torch.no_grad()
 def _run_fast(it: _Iterate, dist2, alpha, beta, lip, iterations: int, tol: float) -> torch.Tensor:
     """No-grad loop with preallocated buffers: ≈4 passes over an n² buffer per iteration."""
-    bsz, n = it.lam.shape
+    bsz = it.lam.shape[0]
     neg = -dist2
     neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
     buf = torch.empty_like(dist2)
@@ -198,6 +201,34 @@ def _run_fast(it: _Iterate, dist2, alpha, beta, lip, iterations: int, tol: float
         if not bool(it.active.any()):
             break
     return converged
+
+
+@overload
+def solve_graph(
+    dist: torch.Tensor,
+    alpha: float | torch.Tensor,
+    beta: float | torch.Tensor,
+    *,
+    iterations: int = ...,
+    tol: float = ...,
+    state: SolverState | None = ...,
+    grad_iterations: int | None = ...,
+    return_state: Literal[False] = ...,
+) -> torch.Tensor: ...
+
+
+@overload
+def solve_graph(
+    dist: torch.Tensor,
+    alpha: float | torch.Tensor,
+    beta: float | torch.Tensor,
+    *,
+    iterations: int = ...,
+    tol: float = ...,
+    state: SolverState | None = ...,
+    grad_iterations: int | None = ...,
+    return_state: Literal[True],
+) -> tuple[torch.Tensor, SolverState]: ...
 
 
 def solve_graph(
@@ -245,7 +276,9 @@ def solve_graph(
         it = _Iterate(lam0, lam0.clone(), torch.ones_like(a.detach()))
     else:
         if state.lam.shape != (bsz, n):
-            raise ValueError(f"state.lam must have shape ({bsz}, {n}), got {tuple(state.lam.shape)}")
+            raise ValueError(
+                f"state.lam must have shape ({bsz}, {n}), got {tuple(state.lam.shape)}"
+            )
         it = _Iterate(
             state.lam.detach().to(dist3), state.lam_prev.detach().to(dist3), state.tau.to(dist3)
         )
@@ -313,4 +346,3 @@ def objective(
     deg = w.sum(-1).clamp_min(torch.finfo(adj3.dtype).tiny)
     val = lin + b * quad - a * torch.log(deg).sum(-1)
     return val.squeeze(0) if squeeze else val
-
