@@ -17,6 +17,7 @@ from envs.formation import FormationEnv
 from envs.graphs import (
     bump,
     bump_adjacency,
+    distances,
     edge_vector,
     erdos_renyi,
     is_connected,
@@ -43,6 +44,7 @@ __all__ = [
     "TrajectoryWindow",
     "bump",
     "bump_adjacency",
+    "distances",
     "edge_vector",
     "erdos_renyi",
     "flocking_control",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, ClassVar, Protocol
 
 import gymnasium
@@ -20,7 +21,7 @@ from pettingzoo import ParallelEnv
 from typing_extensions import override
 
 from envs.config import SwarmConfig
-from envs.graphs import pairwise
+from envs.graphs import distances
 from envs.physics import World
 from envs.rendering import draw_frame
 
@@ -45,16 +46,26 @@ class Geometry:
     Attributes:
         pos: (n, 2) positions, m.
         vel: (n, 2) velocities, m/s.
-        diff: (n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]``.
         dist: (n, n) pairwise distances, m.
         adj: (n, n) ground-truth (communication) graph.
+        sdist: (n, n) σ-norms of ``dist`` where the task uses them (flocking), else None.
     """
 
     pos: F64
     vel: F64
-    diff: F64
     dist: F64
     adj: F64
+    sdist: F64 | None = None
+
+    @cached_property
+    def diff(self) -> F64:
+        """(n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]`` (computed on first use)."""
+        return pos_diff(self.pos)
+
+
+def pos_diff(pos: F64) -> F64:
+    """(n, n, 2) relative positions ``pos[j] − pos[i]`` at ``[i, j]``."""
+    return pos[None, :, :] - pos[:, None, :]
 
 
 def spawn_separated(
@@ -69,12 +80,41 @@ def spawn_separated(
     """
     pos = rng.uniform(-side / 2, side / 2, size=(n, 2))
     for _ in range(max_rounds):
-        _, dist = pairwise(pos)
+        dist = distances(pos)
         clash = np.triu(dist < min_dist, k=1).any(axis=0)  # j clashes with an earlier i < j
         if not clash.any():
             return pos
         pos[clash] = rng.uniform(-side / 2, side / 2, size=(int(clash.sum()), 2))
     raise ValueError(f"cannot place {n} robots {min_dist} m apart in a {side} m square")
+
+
+def nearest_neighbours(dist: F64, adj: F64, k: int) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """The k nearest graph neighbours of every robot, nearest first.
+
+    Args:
+        dist: (n, n) distances.
+        adj: (n, n) graph; only entries with ``adj > 0`` count as neighbours.
+        k: Slots per robot, ``1 <= k <= n − 1``.
+
+    Returns:
+        ``idx`` (n, k) neighbour indices and ``valid`` (n, k) masks (False: empty slot).
+    """
+    masked = np.where(adj > 0, dist, np.inf)
+    n = dist.shape[0]
+    if k <= 8:  # k argmin passes beat an argpartition of every row (≈ 20× at n = 200)
+        rows = np.arange(n)
+        idx = np.empty((n, k), dtype=np.intp)
+        valid = np.empty((n, k), dtype=bool)
+        for slot in range(k):
+            col = masked.argmin(axis=1)  # first minimum: ties go to the lower index
+            idx[:, slot] = col
+            valid[:, slot] = np.isfinite(masked[rows, col])
+            masked[rows, col] = np.inf
+        return idx, valid
+    idx = np.argpartition(masked, k - 1, axis=1)[:, :k]
+    order = np.argsort(np.take_along_axis(masked, idx, axis=1), axis=1, kind="stable")
+    idx = np.take_along_axis(idx, order, axis=1)
+    return idx, np.isfinite(np.take_along_axis(masked, idx, axis=1))
 
 
 class SwarmEnv(ParallelEnv[str, F32, F32]):
@@ -156,7 +196,8 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         """(n, 2) initial velocities, m/s (at rest by default)."""
         return np.zeros((self.n_robots, 2))
 
-    def _graph(self, dist: F64) -> F64:
+    def _graph(self, dist: F64) -> tuple[F64, F64 | None]:
+        """Ground-truth graph from (n, n) distances: ``(adj, sdist or None)``."""
         raise NotImplementedError
 
     def _rewards(self, geom: Geometry) -> F64:
@@ -303,28 +344,23 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def _update(self, state: F64) -> Geometry:
         self._state[:] = state
         pos, vel = self._state[:, :2].copy(), self._state[:, 2:].copy()
-        diff, dist = pairwise(pos)
-        adj = self._graph(dist)
-        for arr in (pos, vel, diff, dist, adj):
-            arr.flags.writeable = False
-        self._geom = Geometry(pos, vel, diff, dist, adj)
+        dist = distances(pos)  # the one pairwise computation of this step
+        adj, sdist = self._graph(dist)
+        for arr in (pos, vel, dist, adj, sdist):
+            if arr is not None:
+                arr.flags.writeable = False
+        self._geom = Geometry(pos, vel, dist, adj, sdist)
         return self._geom
 
     def _observations(self, geom: Geometry) -> dict[str, F32]:
         n, k = self.n_robots, self._config.n_neighbors
         kc = min(k, n - 1)
-        masked = np.where(geom.adj > 0, geom.dist, np.inf)
-        if kc < n - 1:
-            idx = np.argpartition(masked, kc - 1, axis=1)[:, :kc]
-            order = np.argsort(np.take_along_axis(masked, idx, axis=1), axis=1, kind="stable")
-            idx = np.take_along_axis(idx, order, axis=1)
-        else:
-            idx = np.argsort(masked, axis=1, kind="stable")[:, :kc]
+        idx, valid = nearest_neighbours(geom.dist, geom.adj, kc)  # (n, kc) each
         rows = np.arange(n)[:, None]
-        valid = np.isfinite(masked[rows, idx])  # (n, kc)
         targets = self._targets()
+        rel = geom.pos - targets  # formation errors (positions for flocking)
         slots = np.zeros((n, k, _SLOT))
-        slots[:, :kc, :2] = geom.diff[rows, idx] - (targets[idx] - targets[:, None, :])
+        slots[:, :kc, :2] = rel[idx] - rel[:, None, :]
         slots[:, :kc, 2:4] = geom.vel[idx] - geom.vel[:, None, :]
         slots[:, :kc, 4] = geom.adj[rows, idx]
         slots[:, :kc] *= valid[:, :, None]

@@ -30,13 +30,21 @@ def action_function(z: F64, a: float, b: float) -> F64:
     Returns:
         Values of φ, same shape as ``z``.
     """
+    if a == b:  # c = 0: the paper's case, fewer array passes
+        return a * z / np.sqrt(1.0 + z * z)
     c = abs(a - b) / np.sqrt(4.0 * a * b) if a * b > 0 else 0.0
     zc = z + c
     return 0.5 * ((a + b) * zc / np.sqrt(1.0 + zc * zc) + (a - b))
 
 
 def flocking_control(
-    pos: F64, vel: F64, diff: F64, dist: F64, adj: F64, config: FlockingConfig
+    pos: F64,
+    vel: F64,
+    dist: F64,
+    adj: F64,
+    config: FlockingConfig,
+    *,
+    sdist: F64 | None = None,
 ) -> F64:
     """Olfati-Saber flocking (algorithm 2: gradient + consensus + navigation feedback).
 
@@ -48,19 +56,21 @@ def flocking_control(
     Args:
         pos: (n, 2) positions q, in m.
         vel: (n, 2) velocities p, in m/s.
-        diff: (n, n, 2) ``q_j − q_i`` at ``[i, j]``.
         dist: (n, n) ``‖q_j − q_i‖``.
         adj: (n, n) bump-function adjacency for ``config``.
         config: Gains, ε, a, b, d, r and the target.
+        sdist: Optional precomputed σ-norms of ``dist`` (shared with the graph).
 
     Returns:
         (n, 2) accelerations, in m/s².
     """
     eps = config.epsilon
     d_sigma = float(sigma_norm(config.desired_distance, eps))
-    phi = action_function(sigma_norm(dist, eps) - d_sigma, config.a, config.b)
-    coef = adj * phi / np.sqrt(1.0 + eps * dist * dist)  # (n, n)
-    gradient = np.einsum("ij,ijk->ik", coef, diff)
+    sdist = sigma_norm(dist, eps) if sdist is None else sdist
+    phi = action_function(sdist - d_sigma, config.a, config.b)
+    coef = adj * phi / (1.0 + eps * sdist)  # 1 + ε‖z‖_σ = sqrt(1 + ε‖z‖²); (n, n)
+    # Σ_j coef_ij (q_j − q_i) = coef q − (coef 1) q_i: matrix products, no (n, n, 2) array.
+    gradient = coef @ pos - coef.sum(axis=1, keepdims=True) * pos
     consensus = adj @ vel - adj.sum(axis=1, keepdims=True) * vel
     target = np.asarray(config.target, dtype=np.float64)
     navigation = -config.c1 * (pos - target) - config.c2 * vel

@@ -12,7 +12,7 @@ from typing_extensions import override
 
 from envs.base import Geometry, SwarmEnv, spawn_separated
 from envs.config import FlockingConfig, make_config
-from envs.graphs import bump_adjacency
+from envs.graphs import bump_adjacency, sigma_norm
 
 __all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
 
@@ -100,16 +100,21 @@ class FlockingEnv(SwarmEnv):
         return self.np_random.uniform(-v, v, size=(self.n_robots, 2))
 
     @override
-    def _graph(self, dist: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _graph(
+        self, dist: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
         cfg = self._config
-        return bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon)
+        sdist = sigma_norm(dist, cfg.epsilon)  # shared by the graph and the controller
+        return bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon, sdist=sdist), sdist
 
     @override
     def _rewards(self, geom: Geometry) -> NDArray[np.float64]:
-        adj = geom.adj
+        adj, dist, vel, d = geom.adj, geom.dist, geom.vel, self._config.desired_distance
         deg = adj.sum(axis=1)
-        dvel = geom.vel[None, :, :] - geom.vel[:, None, :]
-        speed2 = np.einsum("ijk,ijk->ij", dvel, dvel)
-        lattice = (geom.dist - self._config.desired_distance) ** 2
-        cost = (adj * (lattice + speed2)).sum(axis=1) / np.maximum(deg, 1e-12)
-        return -np.where(deg > 0, cost, 1.0)
+        # Σ_j a_ij (‖q_ij‖ − d)² and Σ_j a_ij ‖p_j − p_i‖², expanded into matrix products.
+        weighted = adj * dist
+        lattice = (weighted * dist).sum(axis=1) - 2 * d * weighted.sum(axis=1) + d * d * deg
+        speed2 = (vel * vel).sum(axis=1)
+        velocity = deg * speed2 + adj @ speed2 - 2 * ((adj @ vel) * vel).sum(axis=1)
+        cost = (lattice + velocity) / np.maximum(deg, 1e-12)
+        return -np.where(deg > 0, np.maximum(cost, 0.0), 1.0)

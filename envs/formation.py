@@ -132,8 +132,8 @@ class FormationEnv(SwarmEnv):
         )
 
     @override
-    def _graph(self, dist: F64) -> F64:
-        return self._adj
+    def _graph(self, dist: F64) -> tuple[F64, F64 | None]:
+        return self._adj, None
 
     @override
     def _targets(self) -> F64:

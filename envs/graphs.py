@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 __all__ = [
     "bump",
     "bump_adjacency",
+    "distances",
     "edge_vector",
     "erdos_renyi",
     "is_connected",
@@ -40,6 +41,14 @@ def pairwise(pos: F64) -> tuple[F64, F64]:
     return diff, dist
 
 
+def distances(pos: F64) -> F64:
+    """(n, n) pairwise Euclidean distances of (n, 2) positions (no (n, n, 2) temporary)."""
+    x, y = pos[:, 0], pos[:, 1]
+    dx = x[None, :] - x[:, None]
+    dy = y[None, :] - y[:, None]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def sigma_norm(z_norm: F64 | float, epsilon: float) -> F64:
     """σ-norm of vectors given their Euclidean norms: ``(sqrt(1 + ε‖z‖²) − 1) / ε``.
 
@@ -65,12 +74,17 @@ def bump(s: F64, h: float) -> F64:
         Values in [0, 1], same shape as ``s``.
     """
     s = np.asarray(s, dtype=np.float64)
-    roll = 0.5 * (1.0 + np.cos(np.pi * (s - h) / (1.0 - h)))
-    out = np.where(s < h, 1.0, np.where(s <= 1.0, roll, 0.0))
-    return np.where(s < 0.0, 0.0, out)
+    t = (s - h) * (1.0 / (1.0 - h))
+    out = np.where(t <= 0.0, 1.0, 0.0)  # plateau 1, beyond the roll-off 0
+    band = (t > 0.0) & (t < 1.0)
+    out[band] = 0.5 + 0.5 * np.cos(np.pi * t[band])  # cos only where it is needed (slow op)
+    out[s < 0.0] = 0.0
+    return out
 
 
-def bump_adjacency(dist: F64, comm_radius: float, h: float, epsilon: float) -> F64:
+def bump_adjacency(
+    dist: F64, comm_radius: float, h: float, epsilon: float, *, sdist: F64 | None = None
+) -> F64:
     """Olfati-Saber weights ``a_ij = ρ_h(‖q_j − q_i‖_σ / ‖r‖_σ)``, zero diagonal.
 
     The weight is 1 up to the plateau, rolls off as a cosine and is 0 at ``comm_radius`` and
@@ -81,12 +95,14 @@ def bump_adjacency(dist: F64, comm_radius: float, h: float, epsilon: float) -> F
         comm_radius: r, in metres.
         h: Bump plateau parameter.
         epsilon: σ-norm ε.
+        sdist: Optional precomputed ``sigma_norm(dist, epsilon)`` (shared with the controller).
 
     Returns:
         (n, n) float64 weighted adjacency in [0, 1].
     """
-    adj = bump(sigma_norm(dist, epsilon) / sigma_norm(comm_radius, epsilon), h)
-    adj = np.where(dist < comm_radius, adj, 0.0)
+    sdist = sigma_norm(dist, epsilon) if sdist is None else sdist
+    adj = bump(sdist * (1.0 / float(sigma_norm(comm_radius, epsilon))), h)
+    adj[dist >= comm_radius] = 0.0
     np.fill_diagonal(adj, 0.0)
     return adj
 

@@ -40,7 +40,7 @@ class FlockingPolicy:
         """
         base: FlockingEnv = _unwrap(env, FlockingEnv)
         g = base.geometry
-        accel = flocking_control(g.pos, g.vel, g.diff, g.dist, g.adj, base.config)
+        accel = flocking_control(g.pos, g.vel, g.dist, g.adj, base.config, sdist=g.sdist)
         return base.actions_from_array(accel)
 
 

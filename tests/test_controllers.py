@@ -84,9 +84,9 @@ def test_flocking_law_is_local() -> None:
     vel = np.array([[0.1, 0.0], [0.0, 0.2], [0.3, 0.3], [-0.2, 0.0]])
 
     def control(p: np.ndarray) -> np.ndarray:
-        diff, dist = envs.pairwise(p)
+        _, dist = envs.pairwise(p)
         adj = envs.bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon)
-        return envs.flocking_control(p, vel, diff, dist, adj, cfg)
+        return envs.flocking_control(p, vel, dist, adj, cfg)
 
     moved = pos.copy()
     moved[3] += [0.3, -0.2]
@@ -98,11 +98,11 @@ def test_flocking_pair_forces_vanish_at_desired_distance() -> None:
     cfg = envs.FlockingConfig(c1=0.0, c2=0.0)
     pos = np.array([[0.0, 0.0], [cfg.desired_distance, 0.0]])
     vel = np.zeros((2, 2))
-    diff, dist = envs.pairwise(pos)
+    _, dist = envs.pairwise(pos)
     adj = envs.bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon)
-    np.testing.assert_allclose(envs.flocking_control(pos, vel, diff, dist, adj, cfg), 0, atol=1e-12)
+    np.testing.assert_allclose(envs.flocking_control(pos, vel, dist, adj, cfg), 0, atol=1e-12)
     near = pos * 0.5  # closer than d: repulsion along the pair axis
-    diff, dist = envs.pairwise(near)
+    _, dist = envs.pairwise(near)
     adj = envs.bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon)
-    u = envs.flocking_control(near, vel, diff, dist, adj, cfg)
+    u = envs.flocking_control(near, vel, dist, adj, cfg)
     assert u[0, 0] < 0 < u[1, 0]

@@ -1,0 +1,105 @@
+"""Milliseconds per full FlockingEnv step (scripted policy + env.step) against a physics floor.
+
+The floor is pymunk alone on an identical world (same bodies, walls, substeps and start state):
+per env step, one batched ``set_space_bodies(FORCE)`` write and one ``Space.step`` per substep,
+replaying the forces the policy produced in the timed run (so contacts are comparable), and
+nothing else. Both are timed in the same process, interleaved, median over episodes.
+
+Run: ``.venv/bin/python benchmarks/env_step.py`` (writes ``benchmarks/results/env_step.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import pymunk.batch as pmb
+
+import envs
+from envs.physics import World
+
+RESULTS = Path(__file__).parent / "results" / "env_step.md"
+
+
+def time_env(n: int, seed: int, steps: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """Time policy + step for ``steps`` steps; return ms/step, the start state and the actions."""
+    env = envs.FlockingEnv(n_robots=n, max_cycles=steps)
+    policy = envs.FlockingPolicy()
+    env.reset(seed=seed)
+    start = env.joint_state()
+    record = []
+    tic = time.perf_counter()
+    for _ in range(steps):
+        act = policy(env)
+        env.step(act)
+        record.append(act)  # a reference only; stacked after the clock stops
+    elapsed = time.perf_counter() - tic
+    actions = np.stack([np.stack(list(act.values())) for act in record]).astype(np.float64)
+    return 1e3 * elapsed / steps, start, actions
+
+
+def time_floor(start: np.ndarray, actions: np.ndarray) -> float:
+    """Time the pymunk-only floor replaying ``actions`` from ``start``; return ms/step."""
+    cfg = envs.FlockingConfig()
+    world = World(start[:, :2].copy(), cfg, vel=start[:, 2:].copy())
+    rows = world._rows  # row -> robot (static body = -1), fixed: nothing is ever removed
+    robot = rows >= 0
+    bufs = []
+    for accel in actions:  # forces prepared up front: the floor times pymunk only
+        forces = np.zeros((rows.shape[0], 2))
+        forces[robot] = cfg.robot_mass * accel[rows[robot]]
+        buf = pmb.Buffer()
+        buf.set_float_buf(forces.ravel())
+        bufs.append((buf, forces))
+    space, h = world.space, cfg.dt / cfg.substeps
+    tic = time.perf_counter()
+    for buf, _ in bufs:
+        for _ in range(cfg.substeps):
+            pmb.set_space_bodies(space, pmb.BodyFields.FORCE, buf)
+            space.step(h)
+    return 1e3 * (time.perf_counter() - tic) / len(bufs)
+
+
+def main() -> None:
+    """Run the benchmark, print the table and write it to benchmarks/results/env_step.md."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[20, 50, 200])
+    parser.add_argument("--episodes", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=150, help="env steps per episode")
+    args = parser.parse_args()
+    lines = [
+        "| n robots | env step + policy (ms) | floor: pymunk + batched force (ms) | ratio |",
+        "| ---: | ---: | ---: | ---: |",
+    ]
+    for n in args.sizes:
+        env_ms, floor_ms = [], []
+        for episode in range(args.episodes):
+            ms, start, actions = time_env(n, seed=episode, steps=args.steps)
+            env_ms.append(ms)
+            floor_ms.append(time_floor(start, actions))
+        e, f = statistics.median(env_ms), statistics.median(floor_ms)
+        lines.append(f"| {n} | {e:.3f} | {f:.3f} | {e / f:.2f} |")
+        print(lines[-1], flush=True)
+    cfg = envs.FlockingConfig()
+    header = [
+        "# FlockingEnv step time vs pymunk floor",
+        "",
+        f"Command: `.venv/bin/python benchmarks/env_step.py --sizes {' '.join(map(str, args.sizes))}"
+        f" --episodes {args.episodes} --steps {args.steps}`",
+        "",
+        f"Median over {args.episodes} episodes of {args.steps} steps (paper flocking defaults, "
+        f"dt = {cfg.dt} s, {cfg.substeps} substeps), Python {platform.python_version()}, "
+        f"{platform.machine()}, shared 2-core machine (timings are noisy).",
+        "",
+    ]
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text("\n".join([*header, *lines, ""]))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
