@@ -125,7 +125,8 @@ def main() -> None:
     for n in (50, 200):
         t_cvx, t_ours, k = cvxpy_vs_ours(n)
         cv.append(
-            f"| {n} | {t_cvx * 1e3:.1f} | {t_ours * 1e3:.2f} ({k} iterations) | {t_cvx / t_ours:.0f}x |"
+            f"| {n} | {t_cvx * 1e3:.1f} | {t_ours * 1e3:.2f} ({k} iterations) "
+            f"| {t_cvx / t_ours:.0f}x |"
         )
         print(cv[-1], flush=True)
     text = "\n".join(
@@ -134,7 +135,8 @@ def main() -> None:
             "",
             "Command: `.venv/bin/python benchmarks/solver.py` (1 thread, flush-denormal on).",
             "",
-            "| n | dtype | read n×n once (ms) | no-grad ms/iter | ratio | fwd+bwd ms/iter | saved bytes/n²/iter |",
+            "| n | dtype | read n×n once (ms) | no-grad ms/iter | ratio "
+            "| fwd+bwd ms/iter | saved bytes/n²/iter |",
             "|---|---|---|---|---|---|---|",
             *rows,
             "",
