@@ -42,7 +42,10 @@ def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
     if origin is tuple:
         elem = args[0]
         n = max(len(default), 2) if args[-1] is Ellipsis else len(args)
-        values = tuple(elem(3 + i) if elem is int else 0.125 * (i + 1) for i in range(n))
+        values = tuple(
+            elem(3 + i) if elem is int else f"value-{i}" if elem is str else 0.125 * (i + 1)
+            for i in range(n)
+        )
         return [str(v) for v in values], values
     if kind is bool:
         return [], not default

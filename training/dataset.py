@@ -1,0 +1,288 @@
+"""Recorded datasets of trajectory windows and ground-truth graphs (format: docs/datasets.md).
+
+A dataset is a directory holding ``chunk-00000.npz``, ``chunk-00001.npz``, ... and
+``metadata.json``. Each chunk holds ``states`` (B, n, d, s) float32 and ``adj`` (B, n, n)
+float32 for windows that share the robot count n. Every file is written atomically and
+``metadata.json`` last, so a dataset whose metadata exists lists only complete chunks.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections import OrderedDict
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from .runtime import atomic_write
+
+FORMAT = "swarmgraph-dataset"
+FORMAT_VERSION = 1
+METADATA_NAME = "metadata.json"
+
+
+def package_version() -> str:
+    """The installed swarmgraph version ("unknown" when run from an uninstalled tree)."""
+    try:
+        return importlib_metadata.version("swarmgraph")
+    except importlib_metadata.PackageNotFoundError:
+        return "unknown"
+
+
+@dataclass(frozen=True)
+class ChunkInfo:
+    """One chunk file as listed in ``metadata.json``.
+
+    Attributes:
+        file: file name inside the dataset directory.
+        n_robots: robot count n shared by every window of the chunk.
+        n_windows: windows B in the chunk.
+        bytes: file size, bytes (a shorter file is truncated).
+    """
+
+    file: str
+    n_robots: int
+    n_windows: int
+    bytes: int
+
+
+@dataclass(frozen=True)
+class BatchRef:
+    """A minibatch by reference: windows ``indices`` of chunk ``chunk`` of dataset ``dataset``."""
+
+    dataset: int
+    chunk: int
+    indices: tuple[int, ...]
+
+
+class DatasetWriter:
+    """Stream windows to a dataset directory, one chunk file per full group of same-n windows.
+
+    Memory holds at most one open chunk per robot count. Call :meth:`close` to write the
+    metadata; without it the directory is not a dataset (`open_dataset` refuses it).
+    """
+
+    def __init__(self, path: Path, *, chunk_size: int, max_chunk_bytes: int) -> None:
+        if chunk_size < 1:
+            raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
+        if max_chunk_bytes < 1:
+            raise ValueError(f"max_chunk_bytes must be >= 1, got {max_chunk_bytes!r}")
+        self.path = Path(path)
+        self.chunk_size = chunk_size
+        self.max_chunk_bytes = max_chunk_bytes
+        self.chunks: list[ChunkInfo] = []
+        self._open: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+        self._shape: tuple[int, int] | None = None  # (d, s) shared by every window
+
+    def add(self, states: np.ndarray, adj: np.ndarray) -> None:
+        """Append one window: states (n, d, s) and its target adjacency (n, n)."""
+        states = np.asarray(states, dtype=np.float32)
+        adj = np.asarray(adj, dtype=np.float32)
+        if states.ndim != 3 or adj.shape != (states.shape[0], states.shape[0]):
+            raise ValueError(
+                f"window must be states (n, d, s) with adj (n, n), got {states.shape}, {adj.shape}"
+            )
+        if self._shape is None:
+            self._shape = (states.shape[1], states.shape[2])
+        elif states.shape[1:] != self._shape:
+            raise ValueError(f"all windows need (d, s) = {self._shape}, got {states.shape[1:]}")
+        n = states.shape[0]
+        group = self._open.setdefault(n, ([], []))
+        group[0].append(states)
+        group[1].append(adj)
+        size = len(group[0]) * (states.nbytes + adj.nbytes)
+        if len(group[0]) >= self.chunk_size or size >= self.max_chunk_bytes:
+            self._flush(n)
+
+    def _flush(self, n: int) -> None:
+        states_list, adj_list = self._open.pop(n)
+        states, adj = np.stack(states_list), np.stack(adj_list)
+        name = f"chunk-{len(self.chunks):05d}.npz"
+
+        def write(handle: IO[bytes]) -> None:
+            np.savez(handle, states=states, adj=adj)
+
+        atomic_write(self.path / name, write)
+        size = (self.path / name).stat().st_size
+        self.chunks.append(ChunkInfo(name, n, len(states_list), size))
+
+    def close(self, **fields: object) -> dict:
+        """Flush the open chunks, then write ``metadata.json`` (with ``fields``) atomically."""
+        for n in sorted(self._open):
+            self._flush(n)
+        d, s = self._shape if self._shape is not None else (0, 0)
+        counts: dict[str, int] = {}
+        for c in self.chunks:
+            counts[str(c.n_robots)] = counts.get(str(c.n_robots), 0) + c.n_windows
+        meta = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "package_version": package_version(),
+            **fields,
+            "window_length": d,
+            "state_dim": s,
+            "n_windows": sum(c.n_windows for c in self.chunks),
+            "windows_per_robot_count": counts,
+            "chunks": [asdict(c) for c in self.chunks],
+        }
+        text = json.dumps(meta, indent=2).encode()
+
+        def write_meta(handle: IO[bytes]) -> None:
+            handle.write(text)
+
+        atomic_write(self.path / METADATA_NAME, write_meta)
+        return meta
+
+
+class Dataset:
+    """A recorded dataset opened by :func:`open_dataset`; chunks are decoded lazily.
+
+    Attributes:
+        path: the dataset directory.
+        metadata: the parsed ``metadata.json``.
+        chunks: the chunk list.
+    """
+
+    def __init__(self, path: Path, meta: dict, *, cache_bytes: int = 2**30) -> None:
+        self.path = path
+        self.metadata = meta
+        self.chunks = [ChunkInfo(**c) for c in meta["chunks"]]
+        self.cache_bytes = cache_bytes
+        self._cache: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
+
+    def __len__(self) -> int:
+        return sum(c.n_windows for c in self.chunks)
+
+    @property
+    def window_length(self) -> int:
+        """Window length d, samples."""
+        return int(self.metadata["window_length"])
+
+    def load_chunk(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Chunk ``index``: states (B, n, d, s) and adj (B, n, n), float32, read-only.
+
+        Raises:
+            ValueError: if the file is truncated, corrupt or holds other arrays than listed.
+        """
+        if index in self._cache:
+            self._cache.move_to_end(index)
+            return self._cache[index]
+        info = self.chunks[index]
+        file = self.path / info.file
+        try:
+            with np.load(file, allow_pickle=False) as npz:
+                states, adj = npz["states"], npz["adj"]
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"dataset chunk {str(file)!r} is truncated or corrupt: {exc}") from exc
+        d, s = self.window_length, int(self.metadata["state_dim"])
+        want = (info.n_windows, info.n_robots, d, s)
+        if states.shape != want or adj.shape != (*want[:2], info.n_robots):
+            raise ValueError(
+                f"dataset chunk {str(file)!r} holds states {states.shape}, adj {adj.shape}; "
+                f"metadata lists states {want}"
+            )
+        if states.dtype != np.float32 or adj.dtype != np.float32:
+            raise ValueError(f"dataset chunk {str(file)!r} is not float32")
+        states.flags.writeable = False
+        adj.flags.writeable = False
+        self._cache[index] = (states, adj)
+        while len(self._cache) > 1 and sum(a.nbytes + b.nbytes for a, b in self._cache.values()) > (
+            self.cache_bytes
+        ):
+            self._cache.popitem(last=False)
+        return states, adj
+
+    def take(self, ref: BatchRef) -> tuple[np.ndarray, np.ndarray]:
+        """The windows of ``ref``: states (B, n, d, s), adj (B, n, n) float32 copies."""
+        states, adj = self.load_chunk(ref.chunk)
+        idx = np.asarray(ref.indices, dtype=np.intp)
+        return states[idx], adj[idx]
+
+    def plan(
+        self,
+        batch_size: int,
+        rng: np.random.Generator,
+        *,
+        dataset: int = 0,
+        exclude: dict[int, set[int]] | None = None,
+    ) -> list[BatchRef]:
+        """One epoch of minibatches, each of same-n windows from one chunk, in ``rng`` order.
+
+        Windows are permuted inside each chunk and cut into ``batch_size`` pieces (the last
+        piece of a chunk may be smaller); the batch list is then shuffled.
+
+        Args:
+            batch_size: windows per minibatch (>= 1).
+            rng: the generator that orders the epoch.
+            dataset: the index written into every `BatchRef`.
+            exclude: chunk index -> window indices to leave out (a held-out split).
+        """
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
+        refs: list[BatchRef] = []
+        for ci, info in enumerate(self.chunks):
+            skip = (exclude or {}).get(ci, set())
+            keep = np.asarray([i for i in range(info.n_windows) if i not in skip], dtype=np.intp)
+            order = rng.permutation(keep)
+            for start in range(0, len(order), batch_size):
+                piece = tuple(int(i) for i in order[start : start + batch_size])
+                refs.append(BatchRef(dataset, ci, piece))
+        perm = rng.permutation(len(refs))
+        return [refs[i] for i in perm]
+
+    def batches(
+        self, batch_size: int, rng: np.random.Generator
+    ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Iterate one epoch of (states (B, n, d, s), adj (B, n, n)) minibatches (see `plan`)."""
+        for ref in self.plan(batch_size, rng):
+            yield self.take(ref)
+
+
+def open_dataset(path: str | Path, *, cache_bytes: int = 2**30) -> Dataset:
+    """Open and validate a dataset directory written by `swarmgraph record`.
+
+    Args:
+        path: the dataset directory.
+        cache_bytes: decoded chunks kept in memory, bytes (least recently used dropped).
+
+    Raises:
+        FileNotFoundError: if ``path`` is not a directory.
+        ValueError: if it holds no (or a foreign, other-version, corrupt) ``metadata.json``,
+            or a listed chunk is missing or truncated.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"dataset {str(path)!r} is not a directory")
+    meta_file = path / METADATA_NAME
+    if not meta_file.is_file():
+        raise ValueError(f"dataset {str(path)!r} has no {METADATA_NAME} (incomplete recording?)")
+    try:
+        meta = json.loads(meta_file.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{str(meta_file)!r} is not valid JSON: {exc}") from exc
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise ValueError(f"{str(meta_file)!r} is not a {FORMAT} file (format = {got!r})")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{str(meta_file)!r} has format_version {meta.get('format_version')!r}; "
+            f"this swarmgraph reads version {FORMAT_VERSION}"
+        )
+    for key in ("chunks", "window_length", "state_dim"):
+        if key not in meta:
+            raise ValueError(f"{str(meta_file)!r} lacks the {key!r} field")
+    for chunk in meta["chunks"]:
+        file = path / chunk["file"]
+        if not file.is_file():
+            raise ValueError(f"dataset {str(path)!r}: listed chunk {chunk['file']!r} is missing")
+        if file.stat().st_size != chunk["bytes"]:
+            raise ValueError(
+                f"dataset chunk {str(file)!r} is truncated or altered: "
+                f"{file.stat().st_size} bytes, metadata lists {chunk['bytes']}"
+            )
+    return Dataset(path, meta, cache_bytes=cache_bytes)

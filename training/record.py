@@ -1,0 +1,136 @@
+"""`swarmgraph record`: write a dataset of windows and ground-truth graphs to disk.
+
+Sources:
+
+- ``flocking`` / ``formation``: scripted env episodes through `envs.TrajectoryWindow`,
+  randomised exactly like online training (episode i is
+  ``draw_episode(source, cfg.episodes, episode_rng(seed, i))``), ``windows_per_episode``
+  windows evenly spaced in time per episode (`training.heldout.collect_windows`).
+- ``gaussian``: the paper's formation sampler; graph i draws n and p the same way, an
+  Erdős–Rényi graph G(n, p) and one window ``x ~ N(0, L⁺ + σI)`` of ``samples`` steps.
+
+Windows stream to chunk files as they are generated (docs/datasets.md).
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import envs
+
+from .config import RecordConfig, to_dict
+from .dataset import METADATA_NAME, DatasetWriter, open_dataset
+from .heldout import collect_windows, draw_episode
+from .runtime import episode_rng
+
+
+def _check(cfg: RecordConfig) -> None:
+    positive = {
+        "n_episodes": cfg.n_episodes,
+        "windows_per_episode": cfg.windows_per_episode,
+        "window": cfg.window,
+        "samples": cfg.samples,
+        "chunk_size": cfg.chunk_size,
+        "episodes.max_cycles": cfg.episodes.max_cycles,
+    }
+    for name, value in positive.items():
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value!r}")
+    if not cfg.max_chunk_mb > 0:
+        raise ValueError(f"max_chunk_mb must be > 0, got {cfg.max_chunk_mb!r}")
+    if not np.isfinite(cfg.sigma) or cfg.sigma < 0:
+        raise ValueError(f"sigma must be a finite float >= 0, got {cfg.sigma!r}")
+    if min(cfg.episodes.n_robots, default=0) < 2:
+        raise ValueError(f"episodes.n_robots must all be >= 2, got {cfg.episodes.n_robots!r}")
+    if cfg.source != "gaussian" and cfg.window > cfg.episodes.max_cycles:
+        raise ValueError(
+            f"window ({cfg.window}) must not exceed episodes.max_cycles ({cfg.episodes.max_cycles})"
+        )
+
+
+def total_windows(cfg: RecordConfig) -> int:
+    """Windows the recording aims for (env episodes can yield fewer if they end early)."""
+    return cfg.n_episodes if cfg.source == "gaussian" else cfg.n_episodes * cfg.windows_per_episode
+
+
+def generate(cfg: RecordConfig) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Yield (states (n, d, 2) float64, adj (n, n) float64) windows in recording order."""
+    for i in range(cfg.n_episodes):
+        rng = episode_rng(cfg.seed, i)
+        if cfg.source == "gaussian":
+            episode = draw_episode("formation", cfg.episodes, rng)
+            sample_rng = np.random.default_rng(episode.seed)
+            adj = envs.erdos_renyi(episode.n_robots, episode.options["p"], sample_rng)
+            states = envs.sample_formation_signals(
+                adj, cfg.samples, sigma=cfg.sigma, rng=sample_rng
+            )
+            yield states, adj
+            continue
+        episode = draw_episode(cfg.source, cfg.episodes, rng)
+        states_b, adj_b = collect_windows(
+            cfg.source,
+            episode,
+            length=cfg.window,
+            target=cfg.target,
+            count=cfg.windows_per_episode,
+            max_cycles=cfg.episodes.max_cycles,
+        )
+        yield from zip(states_b, adj_b, strict=True)
+
+
+def _prepare_out(path: Path, overwrite: bool) -> None:
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"out {str(path)!r} exists and is not a directory")
+    if path.is_dir() and any(path.iterdir()):
+        if not overwrite:
+            raise ValueError(f"out {str(path)!r} is not empty; pass --overwrite to replace it")
+        # Invalidate first, so a crash while deleting never leaves a dataset listing gone chunks.
+        (path / METADATA_NAME).unlink(missing_ok=True)
+        for child in path.iterdir():
+            if child.is_dir():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    path.mkdir(parents=True, exist_ok=True)
+
+
+def record(cfg: RecordConfig) -> Path:
+    """Write the dataset ``cfg`` describes and return its directory.
+
+    Raises:
+        ValueError: for a bad config value, or a non-empty ``out`` without ``overwrite``.
+    """
+    _check(cfg)
+    path = Path(cfg.out_dir)
+    _prepare_out(path, cfg.overwrite)
+    writer = DatasetWriter(
+        path, chunk_size=cfg.chunk_size, max_chunk_bytes=int(cfg.max_chunk_mb * 2**20)
+    )
+    bar = tqdm(total=total_windows(cfg), disable=not cfg.progress, unit="win", desc="record")
+    try:
+        for states, adj in generate(cfg):
+            writer.add(states, adj)
+            bar.update(1)
+    finally:
+        bar.close()
+    writer.close(source=cfg.source, seed=cfg.seed, config=to_dict(cfg))
+    return path
+
+
+def summary(path: Path) -> str:
+    """The lines `swarmgraph record` prints when it ends."""
+    ds = open_dataset(path)
+    counts = ds.metadata["windows_per_robot_count"]
+    per_n = ", ".join(f"n={n}: {c}" for n, c in sorted(counts.items(), key=lambda x: int(x[0])))
+    return (
+        f"dataset: {path}\n"
+        f"windows: {len(ds)} in {len(ds.chunks)} chunks (d = {ds.window_length}; {per_n})"
+    )
+
+
+__all__ = ["generate", "record", "summary", "total_windows"]
