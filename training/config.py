@@ -116,7 +116,7 @@ class OnlineConfig:
 
 @dataclass(frozen=True)
 class RecordConfig:
-    """`swarmgraph record`: write a dataset of windows and ground-truth graphs (docs/datasets.md)."""
+    """`swarmgraph record`: write windows and ground-truth graphs to disk (docs/datasets.md)."""
 
     source: Literal["flocking", "formation", "gaussian"] = "flocking"
     """flocking | formation: scripted env episodes through TrajectoryWindow; gaussian: the
