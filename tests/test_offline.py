@@ -159,3 +159,29 @@ def test_two_process_replicas_stay_identical(tmp_path: Path, tiny_dataset: Path)
     assert any(not torch.equal(initial[k], v) for k, v in ckpt.state_dict().items())
     assert parameter_digest(ckpt) == digests[0]
     assert [r["step"] for r in _rows(run_dir, "train")] == [1, 2, 3, 4]  # rank 0 writes once
+
+
+def test_cli_record_then_train_offline(tmp_path: Path) -> None:
+    """CleanRL-style smoke: the two console subcommands chain through the on-disk format."""
+    run = [sys.executable, "-m", "training.cli"]
+    data = tmp_path / "g"
+    rec = [*run, "record", "--source", "gaussian", "--n-episodes", "6", "--samples", "20"]
+    rec += ["--episodes.n-robots", "5", "--out", str(data), "--no-progress"]
+    proc = subprocess.run(rec, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "windows: 6 in 1 chunks (d = 20; n=5: 6)" in proc.stdout
+    train = [*run, "train-offline", "--datasets", str(data), "--steps", "2", "--batch-size", "2"]
+    train += ["--run-root", str(tmp_path / "runs"), "--name", "cli", "--device", "cpu"]
+    train += ["--no-progress", "--identifier.solver-iterations", "30"]
+    proc = subprocess.run(train, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "updates: 2" in proc.stdout
+    assert (tmp_path / "runs" / "cli" / "checkpoint.pt").is_file()
+    help_out = subprocess.run(
+        [sys.executable, "-m", "training.offline", "--help"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    ).stdout
+    assert "--datasets" in help_out and "--heldout-fraction" in help_out
