@@ -145,17 +145,34 @@ def test_rrd_verify_passes(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
 
 
-def test_resume_equals_uninterrupted(tmp_path: Path) -> None:
+class _Crash(Exception):
+    pass
+
+
+def test_resume_equals_uninterrupted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that dies right after its step-3 checkpoint, resumed, equals a straight run."""
+    import training.online as online
+
     straight = train_online(tiny_config(tmp_path / "straight", rerun="none"))
-    cut = tiny_config(tmp_path / "cut", rerun="none", steps=4)
-    first = train_online(cut)
-    assert first.step == 4
-    resumed = train_online(dataclasses.replace(cut, steps=6, resume=str(first.run_dir)))
+    save = online.save_training_state
+
+    def save_then_die(run_dir, model, optimizer, progress, **kw):
+        save(run_dir, model, optimizer, progress, **kw)
+        if progress.step == 3:
+            raise _Crash
+
+    monkeypatch.setattr(online, "save_training_state", save_then_die)
+    cut = tiny_config(tmp_path / "cut", rerun="none")
+    with pytest.raises(_Crash):
+        train_online(cut)
+    monkeypatch.setattr(online, "save_training_state", save)
+    resumed = train_online(dataclasses.replace(cut, resume=str(tmp_path / "cut/runs/tiny")))
     assert resumed.step == 6
     a = GraphIdentifier.from_checkpoint(straight.run_dir / "checkpoint.pt").state_dict()
     b = GraphIdentifier.from_checkpoint(resumed.run_dir / "checkpoint.pt").state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert _rows(straight.run_dir, "train") == _rows(resumed.run_dir, "train")
+    assert _rows(straight.run_dir, "eval") == _rows(resumed.run_dir, "eval")
 
 
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:

@@ -155,3 +155,52 @@ def test_live_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
         if logger is not None:
             logger.close()
         viewer.quit()
+
+
+def test_live_training_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
+    """`swarmgraph train` itself, streaming into the viewer: every view filled, not blank."""
+    _require_vulkan()
+    import dataclasses
+
+    from rerun.experimental import ViewerClient
+    from test_training import tiny_config
+
+    from training.online import train_online
+
+    viewer = ViewerClient.spawn(
+        headless=True,
+        port=_free_port(),
+        hide_welcome_screen=True,
+        executable_path=rerun_executable(),
+    )
+    try:
+        cfg = dataclasses.replace(
+            tiny_config(tmp_path, steps=12, eval_every=6),
+            rerun=f"connect:{viewer.url}",
+            name="e2e-train",
+        )
+        result = train_online(cfg)
+        assert result.step == 12
+        deadline = time.monotonic() + 20
+        while True:
+            state = viewer.get_state()
+            steps = [
+                tl
+                for r in state.recordings
+                if "e2e-train" in r.store_id
+                for tl in r.timelines
+                if tl.name == "step"
+            ]
+            if steps and steps[0].end == 12:
+                break
+            assert time.monotonic() < deadline, f"run never fully arrived: {state}"
+            time.sleep(0.2)
+        views = {v.name for v in state.views}
+        assert set(VIEW_NAMES) <= views, sorted(views)
+        time.sleep(1.0)
+        img = _png(viewer.take_screenshot())
+        assert img.std() > 20 and _distinct_colours(img) > 200, "screenshot looks blank"
+        if os.environ.get("SWARMGRAPH_WRITE_SCREENSHOT") == "2":
+            SCREENSHOT.write_bytes(viewer.take_screenshot())
+    finally:
+        viewer.quit()

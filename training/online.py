@@ -24,7 +24,13 @@ from .checkpointing import Progress, load_training_state, save_training_state
 from .config import OnlineConfig, from_dict, to_dict
 from .heldout import WindowBatch, build_heldout, draw_episode, evaluate, make_env
 from .metrics_log import MetricsLog
-from .runtime import episode_rng, model_generator, prepare_run_dir, resolve_device
+from .runtime import (
+    atomic_write,
+    episode_rng,
+    model_generator,
+    prepare_run_dir,
+    resolve_device,
+)
 from .step import train_step
 
 
@@ -77,7 +83,8 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     else:
         run_dir = Path(cfg.run_root) / cfg.run_name
     prepare_run_dir(run_dir)
-    (run_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=2))
+    text = json.dumps(to_dict(cfg), indent=2).encode()
+    atomic_write(run_dir / "config.json", lambda f: f.write(text))
 
     model = build_model(cfg, device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
@@ -149,7 +156,7 @@ class _Loop:
                 self.solver_state = solver_state
             if not win.agents:  # the episode ended: the next one starts cold
                 self.progress = Progress(self.progress.step, self.progress.episode + 1, 0)
-                solver_state = None
+                solver_state = self.solver_state = None
         bar.close()
         if env is not None:
             env.close()

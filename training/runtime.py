@@ -72,7 +72,7 @@ def prepare_run_dir(path: Path) -> Path:
     return path
 
 
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
+def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
     """Write a file so that a crash leaves either the old file or the new one, never half.
 
     ``write`` receives a binary file object in the same directory; it is fsynced and
