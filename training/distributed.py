@@ -58,10 +58,17 @@ def init_world(device: str) -> World:
     return World(rank, size, resolved)
 
 
-def close_world(world: World) -> None:
-    """Leave the process group (no-op for a single process)."""
+def close_world(world: World, *, failed: bool = False) -> None:
+    """Leave the process group (no-op for a single process).
+
+    Args:
+        world: this process's group membership.
+        failed: this process is leaving on an exception: skip the final barrier (the
+            others may be inside an all-reduce), so it exits and torchrun stops the rest.
+    """
     if world.size > 1 and dist.is_initialized():
-        dist.barrier()
+        if not failed:
+            dist.barrier()
         dist.destroy_process_group()
 
 

@@ -142,9 +142,12 @@ def train_offline(cfg: OfflineConfig) -> OfflineResult:
     """
     world = ddp.init_world(cfg.device)
     try:
-        return _train(cfg, world)
-    finally:
-        ddp.close_world(world)
+        result = _train(cfg, world)
+    except BaseException:
+        ddp.close_world(world, failed=True)
+        raise
+    ddp.close_world(world)
+    return result
 
 
 def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
