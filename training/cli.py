@@ -1,0 +1,68 @@
+"""The `swarmgraph` console script: one entry point, one subcommand per job.
+
+argv is parsed here and nowhere else; library code takes config objects.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import torch
+import tyro
+
+from .config import EvaluateConfig, OfflineConfig, OnlineConfig, RecordConfig
+
+SUBCOMMANDS: dict[str, Callable[..., Any]] = {
+    "train": OnlineConfig,
+    "record": RecordConfig,
+    "train-offline": OfflineConfig,
+    "evaluate": EvaluateConfig,
+}
+"""Subcommand name -> its frozen config dataclass (each field is a flag)."""
+
+
+def parse(args: Sequence[str] | None = None) -> object:
+    """Parse ``args`` (default: sys.argv) into one subcommand's config object."""
+    return tyro.extras.subcommand_cli_from_dict(
+        SUBCOMMANDS,
+        prog="swarmgraph",
+        description="Identify the interaction graph of a robot team from its trajectories.",
+        args=args,
+    )
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Parse the command line and run the chosen job."""
+    cfg = parse(args)
+    torch.set_num_threads(1)  # small models: one thread is much faster on 2 cores
+    if isinstance(cfg, OnlineConfig):
+        from .online import summary, train_online
+
+        print(summary(train_online(cfg)))
+        return
+    if isinstance(cfg, RecordConfig):
+        from .record import record
+        from .record import summary as record_summary
+
+        print(record_summary(record(cfg)))
+        return
+    if isinstance(cfg, OfflineConfig):
+        from .offline import summary as offline_summary
+        from .offline import train_offline
+
+        result = train_offline(cfg)
+        if result.rank == 0:
+            print(offline_summary(result))
+        return
+    if isinstance(cfg, EvaluateConfig):
+        from .evaluate import run as run_evaluate
+        from .evaluate import summary as evaluate_summary
+
+        print(evaluate_summary(run_evaluate(cfg), cfg))
+        return
+    raise AssertionError(f"no runner for {type(cfg).__name__}")  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
