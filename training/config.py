@@ -229,3 +229,64 @@ def from_dict(cls: type, data: dict):  # returns an instance of cls
             value = tuple(value)
         kwargs[name] = value
     return cls(**kwargs)
+
+
+Protocol = Literal["formation", "flocking", "physical", "size"]
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """`swarmgraph evaluate`: the paper's protocols for a checkpoint and every baseline
+    (docs/results.md); writes results/<protocol>.csv and .md, and figures."""
+
+    checkpoint: str | None = None
+    """Identifier to evaluate on every selected protocol; None: the shipped one per protocol
+    (checkpoints/formation.pt for formation, physical and size; checkpoints/flocking.pt)."""
+    compare: tuple[str, ...] = ("checkpoints/formation_paper.pt",)
+    """Further checkpoints reported side by side on the formation-type protocols (missing
+    files are skipped), e.g. the paper-configuration model."""
+    protocols: tuple[Protocol, ...] = ("formation", "flocking", "physical", "size")
+    """Protocols to run."""
+    graphs: int = 20
+    """Formation: random graphs per (n, p) cell (paper: 20)."""
+    n_values: tuple[int, ...] = (10, 20, 30, 40, 50, 60)
+    """Formation: robot counts."""
+    p_values: tuple[float, ...] = (0.1, 0.2, 0.4)
+    """Formation, physical and size: Erdős–Rényi edge probabilities."""
+    samples: int = 10_000
+    """Formation and size: samples d per graph (paper: 10000)."""
+    sigma: float = 0.1
+    """Formation: isotropic variance σ added to L⁺ (paper: 0.1)."""
+    iterations: int = 2000
+    """Solver iteration cap K for every method (paper: 2000); the identifier also stops at its
+    tolerance."""
+    size_n_values: tuple[int, ...] = (10, 20, 50, 100)
+    """Size generalisation: robot counts (the model is trained on n ≤ 20)."""
+    flocking_robots: int = 50
+    """Flocking: robots per episode (paper: 50)."""
+    flocking_episodes: int = 2
+    """Flocking: episodes (seeds) per test configuration."""
+    flocking_steps: int = 150
+    """Flocking: env steps per episode (150 × 0.04 s = 6 s)."""
+    window: int = 10
+    """Flocking: window length d, steps (paper: 10); target = the mean graph over it."""
+    physical_robots: int = 50
+    """Physical formation: robots."""
+    physical_episodes: int = 2
+    """Physical formation: episodes per p."""
+    physical_burn_in: int = 100
+    """Physical formation: steps discarded before the window."""
+    physical_window: int = 1000
+    """Physical formation: window length, steps."""
+    physical_formation_radius: float = 4.0
+    """Physical formation: radius of the ring of formation slots, m (0 stacks every slot at the
+    origin, where collisions dominate the motion)."""
+    threshold: float = 0.1
+    """Edge threshold on truth and prediction for F1 and the edge density (flocking, as the
+    held-out evaluation); formation graphs are binary (threshold 0.5 for F1 there)."""
+    seed: int = 0
+    """The one seed every test graph and episode is drawn from."""
+    out_dir: str = "results"
+    """Folder for <protocol>.csv and <protocol>.md."""
+    figures_dir: str | None = "docs"
+    """Folder for the figures (None: no figures)."""

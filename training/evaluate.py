@@ -1,0 +1,185 @@
+"""`swarmgraph evaluate`: the paper's protocols for a checkpoint and every baseline.
+
+Writes ``<out_dir>/<protocol>.csv`` (every method, every cell, mean and std of every metric),
+``<out_dir>/<protocol>.md`` (ours vs the comparison checkpoints vs the best baseline vs the
+empty graph, with the targets of docs/results.md checked per cell) and the figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from identifier import GraphIdentifier, metrics
+
+from .config import EvaluateConfig
+from .protocols import (
+    Cell,
+    Method,
+    baseline_methods,
+    flocking_cells,
+    formation_cells,
+    identifier_method,
+    physical_cells,
+    size_cells,
+)
+from .runtime import atomic_write
+
+METRICS = ("mae", "l1_sum", "auroc", "auprc", "f1_at_k", "f1")
+SHIPPED = {"flocking": "checkpoints/flocking.pt"}
+DEFAULT_CHECKPOINT = "checkpoints/formation.pt"
+
+
+@dataclass
+class ProtocolResult:
+    """Aggregated results of one protocol.
+
+    Attributes:
+        name: protocol name.
+        key_names: the cell coordinates' names, e.g. ("n", "p").
+        rows: one dict per (cell, method): keys, ``method``, ``count``, ``<metric>`` (mean)
+            and ``<metric>_std``.
+        models: names of the learned methods (ours first).
+        examples: method -> (prediction, target) (n, n) of one example window, for panels.
+        seconds: wall time of the protocol.
+    """
+
+    name: str
+    key_names: tuple[str, ...]
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    models: list[str] = field(default_factory=list)
+    examples: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def score(pred: torch.Tensor, target: torch.Tensor, threshold: float) -> dict[str, np.ndarray]:
+    """Per-window metrics: (B, n, n) prediction and target -> metric -> (B,) values.
+
+    Truth edges are ``w > threshold`` for the ranking metrics; ``f1`` thresholds both graphs.
+    """
+    truth = (target > threshold).to(target.dtype)
+    out = {
+        "mae": metrics.mae(pred, target),
+        "l1_sum": metrics.l1_sum(pred, target),
+        "auroc": metrics.auroc(pred, truth),
+        "auprc": metrics.auprc(pred, truth),
+        "f1_at_k": metrics.f1_at_k(pred, truth),
+        "f1": metrics.f1(pred, target, threshold=threshold),
+    }
+    return {k: v.double().numpy() for k, v in out.items()}
+
+
+def _cells(name: str, cfg: EvaluateConfig) -> tuple[tuple[str, ...], Iterator[Cell]]:
+    if name == "formation":
+        return ("n", "p"), formation_cells(cfg)
+    if name == "size":
+        return ("n", "p"), size_cells(cfg)
+    if name == "physical":
+        return ("n", "p"), physical_cells(cfg)
+    if name == "flocking":
+        return ("config", "density_bin", "density"), flocking_cells(cfg)
+    raise ValueError(f"unknown protocol {name!r}")
+
+
+def load_models(name: str, cfg: EvaluateConfig) -> dict[str, GraphIdentifier]:
+    """The learned methods of a protocol: ``ours`` (+ the comparison checkpoints)."""
+    path = cfg.checkpoint or SHIPPED.get(name, DEFAULT_CHECKPOINT)
+    models = {"ours": GraphIdentifier.from_checkpoint(path)}
+    if name != "flocking":
+        for extra in cfg.compare:
+            if Path(extra).is_file() and Path(extra).resolve() != Path(path).resolve():
+                models[Path(extra).stem] = GraphIdentifier.from_checkpoint(extra)
+    return models
+
+
+def run_protocol(name: str, cfg: EvaluateConfig) -> ProtocolResult:
+    """Run one protocol: every learned method and baseline on every cell."""
+    start = time.perf_counter()
+    key_names, cells = _cells(name, cfg)
+    models = load_models(name, cfg)
+    methods: dict[str, Method] = {
+        k: identifier_method(m, cfg.iterations) for k, m in models.items()
+    }
+    methods.update(baseline_methods(name, cfg.iterations))
+    threshold = cfg.threshold if name == "flocking" else 0.5
+    result = ProtocolResult(name, key_names, models=list(models))
+    for cell in cells:
+        keep = _is_example(name, cell, cfg)
+        for method, fn in methods.items():
+            pred = fn(cell.states)
+            values = score(pred, cell.target, threshold)
+            row: dict[str, Any] = {**cell.keys, "method": method, "count": len(pred)}
+            for k, v in values.items():
+                finite = v[np.isfinite(v)]
+                row[k] = float(finite.mean()) if finite.size else math.nan
+                row[f"{k}_std"] = float(finite.std()) if finite.size else math.nan
+            result.rows.append(row)
+            if keep:
+                i = len(pred) // 2
+                result.examples[method] = (pred[i].numpy(), cell.target[i].numpy())
+        print(f"[{name}] {cell.keys} done ({time.perf_counter() - start:.0f} s)", flush=True)
+    result.seconds = time.perf_counter() - start
+    return result
+
+
+def _is_example(name: str, cell: Cell, cfg: EvaluateConfig) -> bool:
+    if name == "formation":
+        n = 50 if 50 in cfg.n_values else max(cfg.n_values)
+        return cell.keys["n"] == n and cell.keys["p"] == cfg.p_values[len(cfg.p_values) // 2]
+    if name == "flocking":
+        return str(cell.keys["config"]).startswith("1") and cell.keys["density_bin"] == "0.20-0.40"
+    return False
+
+
+def write_csv(result: ProtocolResult, path: Path) -> None:
+    """Every row of ``result`` as CSV, atomically."""
+    cols = [*result.key_names, "method", "count"]
+    cols += [c for k in METRICS for c in (k, f"{k}_std")]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    writer.writeheader()
+    for row in result.rows:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    write_text(path, buf.getvalue())
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    data = text.encode()
+    atomic_write(path, lambda fh: fh.write(data))
+
+
+def run(cfg: EvaluateConfig) -> list[ProtocolResult]:
+    """Run every selected protocol; write CSV, markdown and figures. Returns the results."""
+    from .report import markdown
+
+    out = Path(cfg.out_dir)
+    results = []
+    for name in cfg.protocols:
+        result = run_protocol(name, cfg)
+        write_csv(result, out / f"{name}.csv")
+        text = markdown(result, cfg)
+        write_text(out / f"{name}.md", text)
+        results.append(result)
+        if cfg.figures_dir is not None:
+            from .figures import protocol_figures
+
+            protocol_figures(result, Path(cfg.figures_dir))
+    return results
+
+
+def summary(results: list[ProtocolResult], cfg: EvaluateConfig) -> str:
+    """One line per protocol: where its files went and how long it took."""
+    return "\n".join(
+        f"{r.name}: {len(r.rows)} rows -> {cfg.out_dir}/{r.name}.csv, .md ({r.seconds:.0f} s)"
+        for r in results
+    )
