@@ -94,6 +94,10 @@ class GraphIdentifier(nn.Module):
             raise ValueError(
                 f"states must have s = {self.config.state_dim} state dims, got {states.shape[-1]}"
             )
+        if states.shape[0] == 0:
+            raise ValueError(
+                f"states must hold at least one window, got B = 0 {tuple(states.shape)}"
+            )
         if states.shape[1] < 2:
             raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
         check_finite(states, "states")

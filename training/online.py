@@ -32,6 +32,7 @@ from .runtime import (
     resolve_device,
 )
 from .step import train_step
+from .validation import check_online
 
 
 @dataclass
@@ -75,9 +76,12 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
         logger: an injected `training.rerun_logger.RerunLogger` (tests); by default one
             is opened from ``cfg.rerun``.
     """
+    check_online(cfg)
     device = resolve_device(cfg.device)
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
+        if not (run_dir / "config.json").is_file():
+            raise FileNotFoundError(f"resume {cfg.resume!r}: no config.json, not a run directory")
         saved = json.loads((run_dir / "config.json").read_text())
         cfg = from_dict(OnlineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
     else:
