@@ -7,10 +7,9 @@ task's ground-truth graph, and reuses both for observations, rewards, the script
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
-from functools import cached_property
 from typing import Any, ClassVar, Protocol
 
 import gymnasium
@@ -21,14 +20,19 @@ from pettingzoo import ParallelEnv
 from typing_extensions import override
 
 from envs.config import SwarmConfig
-from envs.graphs import distances
+from envs.faults import LinkFaults, check_drop_prob
+from envs.geometry import Geometry, edges_to_dense, pos_diff
+from envs.neighbors import Pairs, nearest_from_edges, spawn_separated
 from envs.physics import World
 from envs.rendering import draw_frame
 
-__all__ = ["Geometry", "GroundTruthEnv", "SwarmEnv", "spawn_separated"]
+__all__ = ["Edges", "Geometry", "GroundTruthEnv", "SwarmEnv", "pos_diff", "spawn_separated"]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
+IdxArray = NDArray[np.intp]
+Edges = tuple[Pairs, F64, F64 | None]
+"""A nominal graph: canonical pairs, (E,) weights (> 0) and (E,) σ-norms or None."""
 _SLOT = 5  # per neighbour slot: dx, dy, dvx, dvy, edge weight (0 = empty slot)
 
 
@@ -37,84 +41,6 @@ class GroundTruthEnv(Protocol):
 
     def joint_state(self) -> F64: ...  # (n, 4)
     def adjacency(self) -> F64: ...  # (n, n)
-
-
-@dataclass(frozen=True)
-class Geometry:
-    """Read-only per-step quantities shared by observations, rewards, policies and the graph.
-
-    Attributes:
-        pos: (n, 2) positions, m.
-        vel: (n, 2) velocities, m/s.
-        dist: (n, n) pairwise distances, m.
-        adj: (n, n) ground-truth (communication) graph.
-        sdist: (n, n) σ-norms of ``dist`` where the task uses them (flocking), else None.
-    """
-
-    pos: F64
-    vel: F64
-    dist: F64
-    adj: F64
-    sdist: F64 | None = None
-
-    @cached_property
-    def diff(self) -> F64:
-        """(n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]`` (computed on first use)."""
-        return pos_diff(self.pos)
-
-
-def pos_diff(pos: F64) -> F64:
-    """(n, n, 2) relative positions ``pos[j] − pos[i]`` at ``[i, j]``."""
-    return pos[None, :, :] - pos[:, None, :]
-
-
-def spawn_separated(
-    rng: np.random.Generator, n: int, side: float, min_dist: float, max_rounds: int = 200
-) -> F64:
-    """Uniform positions in a ``side``-wide square centred on the origin, pairwise ≥ ``min_dist``.
-
-    Robots that overlap an earlier robot are redrawn (vectorised rounds).
-
-    Returns:
-        (n, 2) float64 positions, m.
-    """
-    pos = rng.uniform(-side / 2, side / 2, size=(n, 2))
-    for _ in range(max_rounds):
-        dist = distances(pos)
-        clash = np.triu(dist < min_dist, k=1).any(axis=0)  # j clashes with an earlier i < j
-        if not clash.any():
-            return pos
-        pos[clash] = rng.uniform(-side / 2, side / 2, size=(int(clash.sum()), 2))
-    raise ValueError(f"cannot place {n} robots {min_dist} m apart in a {side} m square")
-
-
-def nearest_neighbours(dist: F64, adj: F64, k: int) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """The k nearest graph neighbours of every robot, nearest first.
-
-    Args:
-        dist: (n, n) distances.
-        adj: (n, n) graph; only entries with ``adj > 0`` count as neighbours.
-        k: Slots per robot, ``1 <= k <= n − 1``.
-
-    Returns:
-        ``idx`` (n, k) neighbour indices and ``valid`` (n, k) masks (False: empty slot).
-    """
-    masked = np.where(adj > 0, dist, np.inf)
-    n = dist.shape[0]
-    if k <= 8:  # k argmin passes beat an argpartition of every row (≈ 20× at n = 200)
-        rows = np.arange(n)
-        idx = np.empty((n, k), dtype=np.intp)
-        valid = np.empty((n, k), dtype=bool)
-        for slot in range(k):
-            col = masked.argmin(axis=1)  # first minimum: ties go to the lower index
-            idx[:, slot] = col
-            valid[:, slot] = np.isfinite(masked[rows, col])
-            masked[rows, col] = np.inf
-        return idx, valid
-    idx = np.argpartition(masked, k - 1, axis=1)[:, :k]
-    order = np.argsort(np.take_along_axis(masked, idx, axis=1), axis=1, kind="stable")
-    idx = np.take_along_axis(idx, order, axis=1)
-    return idx, np.isfinite(np.take_along_axis(masked, idx, axis=1))
 
 
 class SwarmEnv(ParallelEnv[str, F32, F32]):
@@ -160,6 +86,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._world: World | None = None
         self._geom: Geometry | None = None
+        self._nominal: Edges | None = None
+        self._keep: NDArray[np.bool_] | None = None  # this step's surviving nominal edges
+        self._faults = LinkFaults(n_robots)
+        self._pos_vel = (np.zeros((n_robots, 2)), np.zeros((n_robots, 2)))
         self._state = np.zeros((n_robots, 4))
         self._cycles = 0
 
@@ -192,12 +122,17 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def _spawn(self) -> F64:
         raise NotImplementedError
 
+    @property
+    def _grid(self) -> bool:
+        """Whether the neighbour search uses the spatial index (cell list) this episode."""
+        return False
+
     def _spawn_velocity(self) -> F64:
         """(n, 2) initial velocities, m/s (at rest by default)."""
         return np.zeros((self.n_robots, 2))
 
-    def _graph(self, dist: F64) -> tuple[F64, F64 | None]:
-        """Ground-truth graph from (n, n) distances: ``(adj, sdist or None)``."""
+    def _edges(self, pos: F64) -> Edges:
+        """The nominal (fault-free) graph at positions ``pos`` (n, 2) as a canonical edge list."""
         raise NotImplementedError
 
     def _rewards(self, geom: Geometry) -> F64:
@@ -231,8 +166,31 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         return self._geom
 
     def adjacency(self) -> F64:
-        """(n, n) float64 ground-truth weighted adjacency (a copy): symmetric, zero diagonal."""
+        """(n, n) float64 ground-truth weighted adjacency (a copy): symmetric, zero diagonal.
+
+        This is the degraded graph: links down this step (:attr:`SwarmConfig.link_drop_prob`,
+        scheduled outages) are zero, exactly as the observations and the policies see it.
+        """
         return self.geometry.adj.copy()
+
+    def nominal_adjacency(self) -> F64:
+        """(n, n) float64 graph of this step without communication faults (a fresh array)."""
+        self.geometry  # noqa: B018 - raises before reset
+        assert self._nominal is not None
+        pairs, w, _ = self._nominal
+        return edges_to_dense(self.n_robots, pairs.i, pairs.j, w)
+
+    def schedule_outage(self, i: int, j: int, start_step: int, end_step: int) -> None:
+        """Take the link between robots i and j down for env steps ``start_step <= t < end_step``.
+
+        ``t`` counts env steps since reset (0 at reset). Outages last until the next reset
+        (which installs ``options["outages"]``); one that covers the current step applies at
+        once. Raises ValueError naming a bad argument (index out of range, ``i == j``,
+        negative step, ``end_step < start_step``).
+        """
+        self._faults.schedule(i, j, start_step, end_step)
+        if self._world is not None and self._nominal is not None:
+            self._geom = self._build_geometry(redraw=False)
 
     def joint_state(self) -> F64:
         """(n, 4) float64 copy of every robot's (x, y, vx, vy), in m and m/s."""
@@ -260,7 +218,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
-        self._config = self._episode_config(options if isinstance(options, Mapping) else {})
+        options = options if isinstance(options, Mapping) else {}
+        self._config = self._episode_config(options)
+        if "link_drop_prob" in options:
+            prob = check_drop_prob(options["link_drop_prob"], "link_drop_prob option")
+            self._config = dataclasses.replace(self._config, link_drop_prob=prob)
+        self._faults.set(options.get("outages", ()))
         self._on_reset()
         pos = self._spawn()
         self._world = World(
@@ -344,27 +307,47 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def _update(self, state: F64) -> Geometry:
         self._state[:] = state
         pos, vel = self._state[:, :2].copy(), self._state[:, 2:].copy()
-        dist = distances(pos)  # the one pairwise computation of this step
-        adj, sdist = self._graph(dist)
-        for arr in (pos, vel, dist, adj, sdist):
+        pos.flags.writeable = vel.flags.writeable = False
+        self._nominal = self._edges(pos)  # the one neighbour search of this step
+        for arr in (*self._nominal[0], *self._nominal[1:]):
             if arr is not None:
                 arr.flags.writeable = False
-        self._geom = Geometry(pos, vel, dist, adj, sdist)
+        self._pos_vel = (pos, vel)
+        self._geom = self._build_geometry(redraw=True)
         return self._geom
+
+    def _build_geometry(self, *, redraw: bool) -> Geometry:
+        """Apply this step's faults to the nominal edges (``redraw``: draw the random drops)."""
+        assert self._nominal is not None
+        pairs, w, sdist = self._nominal
+        i, j = pairs.i, pairs.j
+        if redraw:
+            self._keep = self._faults.keep_mask(
+                i, j, self._cycles, self._config.link_drop_prob, self.np_random
+            )
+            keep = self._keep
+        else:  # outages changed mid-step: same random drops, new outage mask
+            keep = self._faults.keep_mask(i, j, self._cycles, 0.0, self.np_random)
+            if self._keep is not None:
+                keep = self._keep if keep is None else keep & self._keep
+        if keep is not None:
+            pairs, w = pairs.select(keep), w[keep]
+            sdist = None if sdist is None else sdist[keep]
+        return Geometry(*self._pos_vel, pairs, w, sdist)
 
     def _observations(self, geom: Geometry) -> dict[str, F32]:
         n, k = self.n_robots, self._config.n_neighbors
         kc = min(k, n - 1)
-        idx, valid = nearest_neighbours(geom.dist, geom.adj, kc)  # (n, kc) each
-        rows = np.arange(n)[:, None]
+        dense = not self._grid
+        nbr, weight, valid = nearest_from_edges(n, geom.edges, geom.edge_weight, kc, dense=dense)
         targets = self._targets()
-        rel = geom.pos - targets  # formation errors (positions for flocking)
-        slots = np.zeros((n, k, _SLOT))
-        slots[:, :kc, :2] = rel[idx] - rel[:, None, :]
-        slots[:, :kc, 2:4] = geom.vel[idx] - geom.vel[:, None, :]
-        slots[:, :kc, 4] = geom.adj[rows, idx]
-        slots[:, :kc] *= valid[:, :, None]
-        own = np.concatenate([geom.pos - targets, geom.vel], axis=1)
-        obs = np.concatenate([own, slots.reshape(n, -1)], axis=1).astype(np.float32)
-        np.clip(obs, self._obs_low, self._obs_high, out=obs)  # cast first, then clip
-        return dict(zip(self.agents, obs, strict=False))  # agents: all robots or none
+        own = np.concatenate([geom.pos - targets, geom.vel], axis=1)  # (n, 4)
+        obs = np.zeros((n, 4 + _SLOT * k))
+        obs[:, :4] = own
+        slots = obs[:, 4 : 4 + _SLOT * kc].reshape(n, kc, _SLOT)
+        slots[:, :, :4] = np.take(own, nbr, axis=0) - own[:, None, :]
+        slots[:, :, :4] *= valid[:, :, None]
+        slots[:, :, 4] = weight
+        obs32 = obs.astype(np.float32)
+        np.clip(obs32, self._obs_low, self._obs_high, out=obs32)  # cast first, then clip
+        return dict(zip(self.agents, obs32, strict=False))  # agents: all robots or none

@@ -56,6 +56,8 @@ class SwarmConfig:
     """pymunk contact-solver iterations per substep (pymunk default)."""
     collision_slop: float = 0.001
     """pymunk allowed overlap between shapes, in metres (pymunk's default 0.1 m is far too big)."""
+    link_drop_prob: float = 0.0
+    """Probability, in [0, 1], that each communication link is down in a given env step (i.i.d.)."""
 
     def __post_init__(self) -> None:
         """Validate every field; raises ValueError naming the field and value."""
@@ -81,7 +83,7 @@ class SwarmConfig:
             self.solver_iterations,
             "an int >= 1",
         )
-        for name in ("elasticity", "damping"):
+        for name in ("elasticity", "damping", "link_drop_prob"):
             value = getattr(self, name)
             _check(_finite(value) and 0 <= value <= 1, name, value, "in [0, 1]")
         for name in ("process_noise_std", "collision_slop"):
@@ -130,6 +132,8 @@ class FlockingConfig(SwarmConfig):
     """Flock target position (x, y) of the navigation feedback, in metres."""
     initial_speed: float = 0.0
     """Initial velocities are uniform in [−v, v]² with v = this, in m/s (0: at rest, the paper)."""
+    spatial_index_threshold: int = 300
+    """Above this many robots the neighbour search uses a cell list instead of all pairs."""
 
     def __post_init__(self) -> None:
         """Validate the flocking fields on top of the shared ones."""
@@ -147,6 +151,13 @@ class FlockingConfig(SwarmConfig):
             value = getattr(self, name)
             _check(_finite(value) and value >= 0, name, value, "a finite float >= 0")
         _check(_finite(self.h) and 0 <= self.h < 1, "h", self.h, "in [0, 1)")
+        threshold = self.spatial_index_threshold
+        _check(
+            isinstance(threshold, int) and not isinstance(threshold, bool) and threshold >= 0,
+            "spatial_index_threshold",
+            threshold,
+            "an int >= 0",
+        )
         self._check_spawn(self.spawn_size)
         _check(
             len(self.target) == 2 and all(_finite(v) for v in self.target),

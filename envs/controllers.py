@@ -10,9 +10,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs.config import FlockingConfig, FormationConfig
+from envs.geometry import Geometry
 from envs.graphs import sigma_norm
 
-__all__ = ["action_function", "flocking_control", "formation_control"]
+__all__ = [
+    "action_function",
+    "flocking_control",
+    "flocking_control_edges",
+    "formation_control",
+    "formation_control_edges",
+]
 
 F64 = NDArray[np.float64]
 
@@ -99,3 +106,50 @@ def formation_control(pos: F64, vel: F64, targets: F64, adj: F64, config: Format
     err = pos - targets
     lap_err = adj.sum(axis=1, keepdims=True) * err - adj @ err
     return -config.stiffness * (lap_err + config.anchor_gain * err) - config.damping_gain * vel
+
+
+def flocking_control_edges(geom: Geometry, config: FlockingConfig) -> F64:
+    """:func:`flocking_control` on a :class:`envs.geometry.Geometry` edge list (O(n + E)).
+
+    The same law, summed per robot over its graph edges only (the policies' hot path); the
+    geometry's edge weights are the bump adjacency and ``edge_sdist`` its σ-norms.
+
+    Args:
+        geom: The step's geometry (edges ``i < j`` with weights and σ-norms).
+        config: Gains, ε, a, b, d and the target.
+
+    Returns:
+        (n, 2) accelerations, in m/s².
+    """
+    eps, w = config.epsilon, geom.edge_weight
+    sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
+    d_sigma = float(sigma_norm(config.desired_distance, eps))
+    coef = w * action_function(sdist - d_sigma, config.a, config.b) / (1.0 + eps * sdist)
+    (dvx, dvy), e = geom.dvel, geom.edges
+    fx = coef * e.dx + w * dvx  # gradient + consensus along x, (E,): q_j − q_i and p_j − p_i
+    fy = coef * e.dy + w * dvy
+    target = np.asarray(config.target, dtype=np.float64)
+    accel = -config.c1 * (geom.pos - target) - config.c2 * geom.vel
+    accel[:, 0] += geom.edge_sum(fx, antisymmetric=True)
+    accel[:, 1] += geom.edge_sum(fy, antisymmetric=True)
+    return accel
+
+
+def formation_control_edges(geom: Geometry, targets: F64, config: FormationConfig) -> F64:
+    """:func:`formation_control` on a :class:`envs.geometry.Geometry` edge list (O(n + E)).
+
+    Args:
+        geom: The step's geometry (the communication graph's edges and weights).
+        targets: (n, 2) formation slots c, in m.
+        config: Gains ``stiffness``, ``damping_gain``, ``anchor_gain``.
+
+    Returns:
+        (n, 2) accelerations, in m/s².
+    """
+    err = geom.pos - targets
+    w, e = geom.edge_weight, geom.edges
+    lap_err = np.empty_like(err)  # Σ_j a_ij (e_i − e_j) = −Σ_j a_ij ((q_j − q_i) − (c_j − c_i))
+    for axis, dq in enumerate((e.dx, e.dy)):
+        dc = np.take(targets[:, axis], e.j) - np.take(targets[:, axis], e.i)
+        lap_err[:, axis] = -geom.edge_sum(w * (dq - dc), antisymmetric=True)
+    return -config.stiffness * (lap_err + config.anchor_gain * err) - config.damping_gain * geom.vel

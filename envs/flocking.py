@@ -10,14 +10,16 @@ import numpy as np
 from numpy.typing import NDArray
 from typing_extensions import override
 
-from envs.base import Geometry, SwarmEnv, spawn_separated
+from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FlockingConfig, make_config
-from envs.graphs import bump_adjacency, sigma_norm
+from envs.graphs import bump, sigma_norm
+from envs.neighbors import radius_pairs, spawn_separated
 
 __all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
 
 EPISODE_OPTIONS = ("desired_distance", "spawn_size", "comm_radius")
-"""Keys of ``reset(options=...)`` that change the episode's FlockingConfig."""
+"""Keys of ``reset(options=...)`` that change the episode's FlockingConfig (plus the shared
+``link_drop_prob`` and ``outages`` of :class:`envs.base.SwarmEnv`)."""
 
 
 class FlockingEnv(SwarmEnv):
@@ -100,21 +102,26 @@ class FlockingEnv(SwarmEnv):
         return self.np_random.uniform(-v, v, size=(self.n_robots, 2))
 
     @override
-    def _graph(
-        self, dist: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    def _edges(self, pos: NDArray[np.float64]) -> Edges:
         cfg = self._config
-        sdist = sigma_norm(dist, cfg.epsilon)  # shared by the graph and the controller
-        return bump_adjacency(dist, cfg.comm_radius, cfg.h, cfg.epsilon, sdist=sdist), sdist
+        pairs = radius_pairs(pos, cfg.comm_radius, grid=self._grid)
+        sdist = sigma_norm(pairs.dist, cfg.epsilon)  # shared by the graph and the controller
+        w = bump(sdist * (1.0 / float(sigma_norm(cfg.comm_radius, cfg.epsilon))), cfg.h)
+        keep = w > 0  # the graph's support (a roll-off weight can round to 0 just inside r)
+        if not keep.all():
+            pairs, w, sdist = pairs.select(keep), w[keep], sdist[keep]
+        return pairs, w, sdist
+
+    @property
+    def _grid(self) -> bool:
+        return self.n_robots > self._config.spatial_index_threshold
 
     @override
     def _rewards(self, geom: Geometry) -> NDArray[np.float64]:
-        adj, dist, vel, d = geom.adj, geom.dist, geom.vel, self._config.desired_distance
-        deg = adj.sum(axis=1)
-        # Σ_j a_ij (‖q_ij‖ − d)² and Σ_j a_ij ‖p_j − p_i‖², expanded into matrix products.
-        weighted = adj * dist
-        lattice = (weighted * dist).sum(axis=1) - 2 * d * weighted.sum(axis=1) + d * d * deg
-        speed2 = (vel * vel).sum(axis=1)
-        velocity = deg * speed2 + adj @ speed2 - 2 * ((adj @ vel) * vel).sum(axis=1)
-        cost = (lattice + velocity) / np.maximum(deg, 1e-12)
+        d, w, (dvx, dvy) = self._config.desired_distance, geom.edge_weight, geom.dvel
+        # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²), summed per robot over its edges.
+        gap = geom.edge_dist - d
+        cost = geom.edge_sum(w * (gap * gap + dvx * dvx + dvy * dvy))
+        deg = geom.degree
+        cost /= np.maximum(deg, 1e-12)
         return -np.where(deg > 0, np.maximum(cost, 0.0), 1.0)

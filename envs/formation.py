@@ -10,9 +10,10 @@ import numpy as np
 from numpy.typing import NDArray
 from typing_extensions import override
 
-from envs.base import Geometry, SwarmEnv, spawn_separated
+from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FormationConfig, make_config
 from envs.graphs import erdos_renyi
+from envs.neighbors import edge_distances, spawn_separated
 
 __all__ = ["FormationEnv"]
 
@@ -66,6 +67,11 @@ class FormationEnv(SwarmEnv):
         super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
         self._adj = np.zeros((n_robots, n_robots))
         self._given_adj: F64 | None = None
+        self._edge_list: tuple[NDArray[np.intp], NDArray[np.intp], F64] = (
+            np.zeros(0, dtype=np.intp),
+            np.zeros(0, dtype=np.intp),
+            np.zeros(0),
+        )
         self._slots = self._make_slots()
 
     @property
@@ -123,6 +129,8 @@ class FormationEnv(SwarmEnv):
         else:
             self._adj = erdos_renyi(self.n_robots, self._config.p, self.np_random)
         self._adj.flags.writeable = False
+        i, j = np.nonzero(np.triu(self._adj, k=1))  # row-major: canonical (i, j) order
+        self._edge_list = (i, j, self._adj[i, j])
 
     @override
     def _spawn(self) -> F64:
@@ -132,8 +140,9 @@ class FormationEnv(SwarmEnv):
         )
 
     @override
-    def _graph(self, dist: F64) -> tuple[F64, F64 | None]:
-        return self._adj, None
+    def _edges(self, pos: F64) -> Edges:
+        i, j, w = self._edge_list
+        return edge_distances(pos, i, j), w, None
 
     @override
     def _targets(self) -> F64:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.controllers import flocking_control, formation_control
+from envs.controllers import flocking_control_edges, formation_control_edges
 from envs.flocking import FlockingEnv
 from envs.formation import FormationEnv
 
@@ -39,8 +39,7 @@ class FlockingPolicy:
             ``{agent: (2,) float32 acceleration}`` in m/s².
         """
         base: FlockingEnv = _unwrap(env, FlockingEnv)
-        g = base.geometry
-        accel = flocking_control(g.pos, g.vel, g.dist, g.adj, base.config, sdist=g.sdist)
+        accel = flocking_control_edges(base.geometry, base.config)
         return base.actions_from_array(accel)
 
 
@@ -57,6 +56,5 @@ class FormationPolicy:
             ``{agent: (2,) float32 acceleration}`` in m/s².
         """
         base: FormationEnv = _unwrap(env, FormationEnv)
-        g = base.geometry
-        accel = formation_control(g.pos, g.vel, base.formation_targets(), g.adj, base.config)
+        accel = formation_control_edges(base.geometry, base.formation_targets(), base.config)
         return base.actions_from_array(accel)

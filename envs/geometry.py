@@ -1,0 +1,121 @@
+"""``Geometry``: the read-only per-step quantities shared by observations, rewards and policies.
+
+The graph is held as a canonical edge list (``i < j``, sorted by ``(i, j)``, positive weights);
+dense (n, n) views are built from it on first use only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.graphs import distances
+from envs.neighbors import Pairs
+
+__all__ = ["Geometry", "edges_to_dense", "pos_diff"]
+
+F64 = NDArray[np.float64]
+IdxArray = NDArray[np.intp]
+
+
+def pos_diff(pos: F64) -> F64:
+    """(n, n, 2) relative positions ``pos[j] − pos[i]`` at ``[i, j]``."""
+    return pos[None, :, :] - pos[:, None, :]
+
+
+def edges_to_dense(n: int, i: IdxArray, j: IdxArray, weight: F64) -> F64:
+    """(n, n) symmetric float64 adjacency with zero diagonal from an ``i < j`` edge list."""
+    adj = np.zeros((n, n))
+    adj[i, j] = weight
+    adj[j, i] = weight
+    return adj
+
+
+def _frozen(arr: F64) -> F64:
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Read-only per-step quantities of one env step (the graph is the degraded one).
+
+    Attributes:
+        pos: (n, 2) positions, m.
+        vel: (n, 2) velocities, m/s.
+        edges: The graph's canonical edge list (:class:`envs.neighbors.Pairs`: ``i < j``
+            sorted by ``(i, j)``, offsets ``q_j − q_i`` and lengths in m), E edges.
+        edge_weight: (E,) positive edge weights ``a_ij``.
+        edge_sdist: (E,) σ-norms of the edge lengths where the task uses them, else None.
+    """
+
+    pos: F64
+    vel: F64
+    edges: Pairs
+    edge_weight: F64
+    edge_sdist: F64 | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return int(self.pos.shape[0])
+
+    @property
+    def edge_i(self) -> IdxArray:
+        """(E,) first endpoints."""
+        return self.edges.i
+
+    @property
+    def edge_j(self) -> IdxArray:
+        """(E,) second endpoints."""
+        return self.edges.j
+
+    @property
+    def edge_dist(self) -> F64:
+        """(E,) edge lengths, m."""
+        return self.edges.dist
+
+    @cached_property
+    def dvel(self) -> tuple[F64, F64]:
+        """``(vx_j − vx_i, vy_j − vy_i)``, each (E,), m/s."""
+        i, j = self.edges.i, self.edges.j
+        vx, vy = self.vel[:, 0], self.vel[:, 1]
+        return np.take(vx, j) - np.take(vx, i), np.take(vy, j) - np.take(vy, i)
+
+    @cached_property
+    def degree(self) -> F64:
+        """(n,) weighted degrees ``Σ_j a_ij``."""
+        return _frozen(self.edge_sum(self.edge_weight))
+
+    @cached_property
+    def adj(self) -> F64:
+        """(n, n) dense graph (built on first use), symmetric, zero diagonal."""
+        return _frozen(edges_to_dense(self.n, self.edges.i, self.edges.j, self.edge_weight))
+
+    @cached_property
+    def dist(self) -> F64:
+        """(n, n) dense pairwise distances, m (all pairs; built on first use)."""
+        return _frozen(distances(self.pos))
+
+    @cached_property
+    def diff(self) -> F64:
+        """(n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]`` (built on first use)."""
+        return _frozen(pos_diff(self.pos))
+
+    def edge_sum(self, values: F64, antisymmetric: bool = False) -> F64:
+        """Per-robot sums over incident edges: ``out_i = Σ_j v_ij``.
+
+        Args:
+            values: (E,) per-edge values ``v_ij`` for ``i < j``.
+            antisymmetric: If True ``v_ji = −v_ij`` (e.g. a relative vector), else ``v_ji = v_ij``.
+
+        Returns:
+            (n,) sums.
+        """
+        n = self.n
+        first = np.bincount(self.edges.i, values, n).astype(np.float64, copy=False)
+        second = np.bincount(self.edges.j, values, n).astype(np.float64, copy=False)
+        return first - second if antisymmetric else first + second

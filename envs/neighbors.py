@@ -1,0 +1,201 @@
+"""Neighbour search on robot positions: radius pairs (all pairs or a cell list) and K-nearest.
+
+Pairs are always returned in one canonical form, ``(i, j)`` with ``i < j``, sorted
+lexicographically, with distances computed by one formula (``sqrt(dx² + dy²)``, ``dx = x_j −
+x_i``). The all-pairs and the cell-list searches therefore give bit-identical edge lists, and
+everything computed from them downstream (graph, observations, controllers) is identical too.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "Pairs",
+    "edge_distances",
+    "lex_order",
+    "nearest_from_edges",
+    "radius_pairs",
+    "spawn_separated",
+]
+
+F64 = NDArray[np.float64]
+IdxArray = NDArray[np.intp]
+_LOOSE = 1.0 + 1e-9  # candidate margin: the exact test ``dist < radius`` comes after
+
+
+@lru_cache(maxsize=8)
+def _upper_mask(n: int) -> NDArray[np.bool_]:
+    mask = np.triu(np.ones((n, n), dtype=bool), k=1)
+    mask.flags.writeable = False
+    return mask
+
+
+class Pairs(NamedTuple):
+    """A canonical pair list: ``i < j``, sorted by ``(i, j)``; every array is (E,)."""
+
+    i: IdxArray
+    j: IdxArray
+    dx: F64  # x_j − x_i, m
+    dy: F64  # y_j − y_i, m
+    dist: F64  # sqrt(dx² + dy²), m
+
+    def select(self, keep: NDArray[np.bool_] | IdxArray) -> Pairs:
+        """The pairs where the (E,) mask ``keep`` is True (or at the given indices, in order)."""
+        return Pairs(self.i[keep], self.j[keep], self.dx[keep], self.dy[keep], self.dist[keep])
+
+
+def edge_distances(pos: F64, i: IdxArray, j: IdxArray) -> Pairs:
+    """Offsets and distances of the pairs ``(i, j)`` of (n, 2) positions (the one formula)."""
+    x, y = pos[:, 0], pos[:, 1]
+    dx = np.take(x, j) - np.take(x, i)
+    dy = np.take(y, j) - np.take(y, i)
+    return Pairs(i, j, dx, dy, np.sqrt(dx * dx + dy * dy))
+
+
+def lex_order(i: IdxArray, j: IdxArray, n: int) -> IdxArray:
+    """Permutation sorting pairs by ``(i, j)``: two stable radix passes when ``n < 2**16``."""
+    dtype = np.uint16 if n < 2**16 else np.int64
+    by_j = np.argsort(j.astype(dtype), kind="stable")
+    return by_j[np.argsort(np.take(i, by_j).astype(dtype), kind="stable")]
+
+
+def _dense_pairs(pos: F64, radius: float) -> Pairs:
+    n = pos.shape[0]
+    x, y = pos[:, 0], pos[:, 1]
+    dx = x[None, :] - x[:, None]  # (n, n): x_j − x_i at [i, j], the same bits as per pair
+    dy = y[None, :] - y[:, None]
+    d2 = dx * dx
+    d2 += dy * dy
+    mask = d2 < (radius * _LOOSE) ** 2
+    mask &= _upper_mask(n)
+    flat = np.flatnonzero(mask)  # row-major: already sorted by (i, j)
+    i, j = np.divmod(flat, n)
+    return Pairs(i, j, np.take(dx, flat), np.take(dy, flat), np.sqrt(np.take(d2, flat)))
+
+
+def _grid_pairs(pos: F64, radius: float) -> Pairs:
+    """Cell list of cell size ≈ ``radius``: pairs in the same or a half-stencil neighbour cell."""
+    n = pos.shape[0]
+    cell = ((pos - pos.min(axis=0)) * (1.0 / (radius * _LOOSE))).astype(np.intp)
+    width = int(cell[:, 1].max()) + 3  # one empty guard column on each side: no wrap-around
+    cid = (cell[:, 0] + 1) * width + (cell[:, 1] + 1)
+    n_cells = (int(cell[:, 0].max()) + 3) * width
+    order = np.argsort(cid, kind="stable")
+    counts = np.bincount(cid, minlength=n_cells)
+    start = np.cumsum(counts) - counts
+    offsets = np.array([0, 1, width - 1, width, width + 1])  # self, +y, +x−y, +x, +x+y
+    target = (cid[:, None] + offsets[None, :]).ravel()  # (n * 5,) neighbour cell per robot
+    cnt = counts[target]
+    first = np.cumsum(cnt) - cnt
+    a = np.repeat(np.repeat(np.arange(n), offsets.size), cnt)
+    b = order[np.repeat(start[target] - first, cnt) + np.arange(int(cnt.sum()))]
+    self_cell = np.repeat(np.tile(offsets == 0, n), cnt)
+    keep = ~self_cell | (a < b)  # same cell: each unordered pair once, no self-pair
+    a, b = a[keep], b[keep]
+    i, j = np.minimum(a, b), np.maximum(a, b)
+    pairs = edge_distances(pos, i, j)
+    pairs = pairs.select(pairs.dist < radius * _LOOSE)
+    return pairs.select(lex_order(pairs.i, pairs.j, n))
+
+
+def radius_pairs(pos: F64, radius: float, *, grid: bool) -> Pairs:
+    """All pairs closer than ``radius``, canonical (``i < j``, sorted by ``(i, j)``).
+
+    Both searches give bit-identical output: offsets and distances come from the same
+    floating-point operations on the same coordinates.
+
+    Args:
+        pos: (n, 2) positions, m.
+        radius: Strict distance bound, m.
+        grid: Use the cell list (O(n) for bounded density) instead of all n² pairs.
+
+    Returns:
+        The :class:`Pairs` with ``dist < radius``.
+    """
+    pairs = (_grid_pairs if grid else _dense_pairs)(pos, radius)
+    keep = pairs.dist < radius
+    return pairs if keep.all() else pairs.select(keep)
+
+
+def nearest_from_edges(
+    n: int, pairs: Pairs, weight: F64, k: int, *, dense: bool
+) -> tuple[IdxArray, F64, NDArray[np.bool_]]:
+    """The k nearest graph neighbours of every robot, nearest first, ties to the lower index.
+
+    Both layouts give identical results: ``dense`` ranks full (n, n) rows (columns are the
+    neighbour indices), otherwise each row holds a robot's neighbours only, in increasing index.
+
+    Args:
+        n: Number of robots.
+        pairs: The graph's canonical edge list (``i < j``, sorted by ``(i, j)``), E edges.
+        weight: (E,) edge weights, carried into the slots.
+        k: Slots per robot (>= 1).
+        dense: Use the (n, n) layout (fast for small n) instead of the ragged one.
+
+    Returns:
+        ``nbr`` (n, k) neighbour indices, ``w`` (n, k) their edge weights and ``valid`` (n, k)
+        masks; empty slots have index 0 and weight 0.
+    """
+    i, j = pairs.i, pairs.j
+    counts = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    valid = np.arange(k)[None, :] < counts[:, None]  # slot s is filled iff degree > s
+    if not i.size:
+        return np.zeros((n, k), dtype=np.intp), np.zeros((n, k)), valid
+    if dense:
+        width = n
+        cells = np.concatenate([i * n + j, j * n + i])
+        col_nbr = None
+    else:
+        src = np.concatenate([j, i])  # (j → i) first: a stable sort by src keeps dst increasing
+        order = np.argsort(src.astype(np.uint16 if n < 2**16 else np.int64), kind="stable")
+        width = max(int(counts.max()), k)
+        col = np.arange(src.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        cells = np.empty_like(order)
+        cells[order] = np.take(src, order) * width + col  # table cell of each directed edge
+        col_nbr = np.zeros(n * width, dtype=np.intp)
+        col_nbr[cells] = np.concatenate([i, j])
+    table = np.full(n * width, np.inf)
+    table[cells] = np.concatenate([pairs.dist, pairs.dist])
+    wtab = np.zeros(n * width)
+    wtab[cells] = np.concatenate([weight, weight])
+    grid = table.reshape(n, width)
+    base = np.arange(n) * width
+    pick = np.empty((n, k), dtype=np.intp)
+    if k <= 8:  # k argmin passes beat an argpartition of every row
+        for s in range(k):
+            c = grid.argmin(axis=1) + base  # first minimum: the lower neighbour index
+            pick[:, s] = c
+            if s + 1 < k:
+                table[c] = np.inf
+    else:
+        part = np.argpartition(grid, k - 1, axis=1)[:, :k]
+        sub = np.lexsort((part, np.take_along_axis(grid, part, axis=1)), axis=1)
+        pick = np.take_along_axis(part, sub, axis=1) + base[:, None]
+    pick = np.where(valid, pick, 0)
+    nbr = pick % width if col_nbr is None else np.take(col_nbr, pick)
+    return np.where(valid, nbr, 0), np.where(valid, np.take(wtab, pick), 0.0), valid
+
+
+def spawn_separated(
+    rng: np.random.Generator, n: int, side: float, min_dist: float, max_rounds: int = 200
+) -> F64:
+    """Uniform positions in a ``side``-wide square centred on the origin, pairwise ≥ ``min_dist``.
+
+    Robots that overlap an earlier robot are redrawn (vectorised rounds).
+
+    Returns:
+        (n, 2) float64 positions, m.
+    """
+    pos = rng.uniform(-side / 2, side / 2, size=(n, 2))
+    for _ in range(max_rounds):
+        clash = np.zeros(n, dtype=bool)
+        clash[radius_pairs(pos, min_dist, grid=n > 300).j] = True  # j clashes with an earlier i < j
+        if not clash.any():
+            return pos
+        pos[clash] = rng.uniform(-side / 2, side / 2, size=(int(clash.sum()), 2))
+    raise ValueError(f"cannot place {n} robots {min_dist} m apart in a {side} m square")
