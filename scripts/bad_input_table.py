@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_bad_input import CASES  # noqa: E402
+from test_bad_input import CASES
 
 
 def main() -> None:
@@ -24,7 +24,7 @@ def main() -> None:
             warnings.simplefilter("ignore")
             try:
                 call(Path(tmp))
-            except BaseException as exc:  # noqa: BLE001 - we report whatever is raised
+            except BaseException as exc:
                 name = type(exc).__name__
                 text = "(argparse usage error, exit 2)" if name == "SystemExit" else str(exc)
             else:
