@@ -11,7 +11,12 @@ import pettingzoo
 
 from envs.base import Geometry, SwarmEnv
 from envs.config import FlockingConfig, FormationConfig, SwarmConfig
-from envs.controllers import flocking_control, formation_control
+from envs.controllers import (
+    flocking_control,
+    flocking_control_edges,
+    formation_control,
+    formation_control_edges,
+)
 from envs.flocking import FlockingEnv
 from envs.formation import FormationEnv
 from envs.graphs import (
@@ -48,7 +53,9 @@ __all__ = [
     "edge_vector",
     "erdos_renyi",
     "flocking_control",
+    "flocking_control_edges",
     "formation_control",
+    "formation_control_edges",
     "is_connected",
     "laplacian",
     "pairwise",

@@ -138,9 +138,9 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def _rewards(self, geom: Geometry) -> F64:
         raise NotImplementedError
 
-    def _targets(self) -> F64:
-        """(n, 2) per-robot reference the own position is reported against (zeros by default)."""
-        return np.zeros((self.n_robots, 2))
+    def _targets(self) -> F64 | None:
+        """(n, 2) per-robot reference the own position is reported against (None: the origin)."""
+        return None
 
     # ----- public accessors -------------------------------------------------------------------
     @property
@@ -243,8 +243,8 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         accel = self._parse_actions(actions)
         if self._config.process_noise_std > 0:
             accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
+        self._cycles += 1  # the new state's step index: faults are scheduled by it
         geom = self._update(self._world.step(accel))
-        self._cycles += 1
         live = self.agents
         obs, rew = self._observations(geom), self._rewards(geom).tolist()
         truncated = self._cycles >= self.max_cycles
@@ -341,13 +341,15 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         dense = not self._grid
         nbr, weight, valid = nearest_from_edges(n, geom.edges, geom.edge_weight, kc, dense=dense)
         targets = self._targets()
-        own = np.concatenate([geom.pos - targets, geom.vel], axis=1)  # (n, 4)
+        own = self._state if targets is None else self._state - np.pad(targets, ((0, 0), (0, 2)))
         obs = np.zeros((n, 4 + _SLOT * k))
         obs[:, :4] = own
         slots = obs[:, 4 : 4 + _SLOT * kc].reshape(n, kc, _SLOT)
-        slots[:, :, :4] = np.take(own, nbr, axis=0) - own[:, None, :]
-        slots[:, :, :4] *= valid[:, :, None]
+        rel = slots[:, :, :4]
+        np.subtract(own.take(nbr, axis=0), own[:, None, :], out=rel)
+        rel *= valid[:, :, None]
         slots[:, :, 4] = weight
         obs32 = obs.astype(np.float32)
-        np.clip(obs32, self._obs_low, self._obs_high, out=obs32)  # cast first, then clip
+        np.maximum(obs32, self._obs_low, out=obs32)  # cast first, then clip to the Box
+        np.minimum(obs32, self._obs_high, out=obs32)
         return dict(zip(self.agents, obs32, strict=False))  # agents: all robots or none

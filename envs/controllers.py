@@ -150,6 +150,6 @@ def formation_control_edges(geom: Geometry, targets: F64, config: FormationConfi
     w, e = geom.edge_weight, geom.edges
     lap_err = np.empty_like(err)  # Σ_j a_ij (e_i − e_j) = −Σ_j a_ij ((q_j − q_i) − (c_j − c_i))
     for axis, dq in enumerate((e.dx, e.dy)):
-        dc = np.take(targets[:, axis], e.j) - np.take(targets[:, axis], e.i)
+        dc = targets[:, axis].take(e.j) - targets[:, axis].take(e.i)
         lap_err[:, axis] = -geom.edge_sum(w * (dq - dc), antisymmetric=True)
     return -config.stiffness * (lap_err + config.anchor_gain * err) - config.damping_gain * geom.vel

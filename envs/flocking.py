@@ -105,7 +105,10 @@ class FlockingEnv(SwarmEnv):
     def _edges(self, pos: NDArray[np.float64]) -> Edges:
         cfg = self._config
         pairs = radius_pairs(pos, cfg.comm_radius, grid=self._grid)
-        sdist = sigma_norm(pairs.dist, cfg.epsilon)  # shared by the graph and the controller
+        eps = cfg.epsilon  # σ-norms from the squared lengths, shared with the controller
+        sdist = np.sqrt(1.0 + eps * pairs.d2)
+        sdist -= 1.0
+        sdist *= 1.0 / eps
         w = bump(sdist * (1.0 / float(sigma_norm(cfg.comm_radius, cfg.epsilon))), cfg.h)
         keep = w > 0  # the graph's support (a roll-off weight can round to 0 just inside r)
         if not keep.all():

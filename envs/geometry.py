@@ -83,7 +83,7 @@ class Geometry:
         """``(vx_j − vx_i, vy_j − vy_i)``, each (E,), m/s."""
         i, j = self.edges.i, self.edges.j
         vx, vy = self.vel[:, 0], self.vel[:, 1]
-        return np.take(vx, j) - np.take(vx, i), np.take(vy, j) - np.take(vy, i)
+        return vx.take(j) - vx.take(i), vy.take(j) - vy.take(i)
 
     @cached_property
     def degree(self) -> F64:

@@ -6,6 +6,8 @@ weighted adjacency with zero diagonal, ``lap = diag(adj 1) − adj``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -63,8 +65,18 @@ def sigma_norm(z_norm: F64 | float, epsilon: float) -> F64:
     return (np.sqrt(1.0 + epsilon * z * z) - 1.0) / epsilon
 
 
+# Taylor coefficients of sin(x) / x in x² up to x¹⁶: on |x| <= π/2 the first omitted term is
+# (π/2)¹⁹ / 19! < 5e-14, so the bump below is within 3e-14 of the cosine form.
+_POLY_MIN_SIZE = 2048
+_SIN_COEFFS = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(8, -1, -1))
+
+
 def bump(s: F64, h: float) -> F64:
     """Bump function ρ_h: 1 on [0, h), ``(1 + cos(π (s − h)/(1 − h)))/2`` on [h, 1], else 0.
+
+    On arrays of 2048 or more entries the roll-off is evaluated as ``(1 − sin(π (t − ½)))/2``
+    with a degree-17 odd polynomial for the sine (absolute error < 3e-14, about 2× cheaper than
+    ``np.cos`` here); the plateau (exactly 1) and the zero region (exactly 0) are exact.
 
     Args:
         s: Arguments (any shape).
@@ -75,10 +87,21 @@ def bump(s: F64, h: float) -> F64:
     """
     s = np.asarray(s, dtype=np.float64)
     t = (s - h) * (1.0 / (1.0 - h))
-    out = np.where(t <= 0.0, 1.0, 0.0)  # plateau 1, beyond the roll-off 0
-    band = (t > 0.0) & (t < 1.0)
-    out[band] = 0.5 + 0.5 * np.cos(np.pi * t[band])  # cos only where it is needed (slow op)
-    out[s < 0.0] = 0.0
+    x = np.minimum(np.maximum(t, 0.0), 1.0)
+    if x.size < _POLY_MIN_SIZE:  # small arrays: fewer array passes beat a cheaper cosine
+        out = 0.5 + 0.5 * np.cos(np.pi * x)
+    else:
+        x -= 0.5
+        x *= np.pi  # x in [−π/2, π/2]; ρ = (1 − sin x) / 2
+        x2 = x * x
+        poly = np.full_like(x2, _SIN_COEFFS[0])
+        for c in _SIN_COEFFS[1:]:
+            poly *= x2
+            poly += c
+        poly *= x
+        out = np.minimum(0.5 - 0.5 * poly, 1.0)
+    out = np.where(t <= 0.0, 1.0, out)  # the plateau, exactly
+    out[(t >= 1.0) | (s < 0.0)] = 0.0  # beyond the roll-off (and invalid s), exactly
     return out
 
 

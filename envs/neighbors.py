@@ -25,14 +25,16 @@ __all__ = [
 
 F64 = NDArray[np.float64]
 IdxArray = NDArray[np.intp]
-_LOOSE = 1.0 + 1e-9  # candidate margin: the exact test ``dist < radius`` comes after
+_LOOSE = 1.0 + 1e-9  # cells a hair larger than the radius: no pair is missed by rounding
 
 
 @lru_cache(maxsize=8)
-def _upper_mask(n: int) -> NDArray[np.bool_]:
+def _upper_mask(n: int) -> tuple[NDArray[np.bool_], IdxArray]:
+    """(n, n) strict upper-triangle mask and the (n²,) row of every flat index."""
     mask = np.triu(np.ones((n, n), dtype=bool), k=1)
-    mask.flags.writeable = False
-    return mask
+    row = np.repeat(np.arange(n), n)
+    mask.flags.writeable = row.flags.writeable = False
+    return mask, row
 
 
 class Pairs(NamedTuple):
@@ -40,28 +42,32 @@ class Pairs(NamedTuple):
 
     i: IdxArray
     j: IdxArray
+    key: IdxArray  # i * n + j, the flat index of (i, j) in an (n, n) array
     dx: F64  # x_j − x_i, m
     dy: F64  # y_j − y_i, m
-    dist: F64  # sqrt(dx² + dy²), m
+    d2: F64  # dx² + dy², m²
+    dist: F64  # sqrt(d2), m
 
     def select(self, keep: NDArray[np.bool_] | IdxArray) -> Pairs:
         """The pairs where the (E,) mask ``keep`` is True (or at the given indices, in order)."""
-        return Pairs(self.i[keep], self.j[keep], self.dx[keep], self.dy[keep], self.dist[keep])
+        return Pairs(*(arr[keep] for arr in self))  # type: ignore[arg-type]
 
 
 def edge_distances(pos: F64, i: IdxArray, j: IdxArray) -> Pairs:
     """Offsets and distances of the pairs ``(i, j)`` of (n, 2) positions (the one formula)."""
     x, y = pos[:, 0], pos[:, 1]
-    dx = np.take(x, j) - np.take(x, i)
-    dy = np.take(y, j) - np.take(y, i)
-    return Pairs(i, j, dx, dy, np.sqrt(dx * dx + dy * dy))
+    dx = x.take(j) - x.take(i)
+    dy = y.take(j) - y.take(i)
+    d2 = dx * dx
+    d2 += dy * dy
+    return Pairs(i, j, i * pos.shape[0] + j, dx, dy, d2, np.sqrt(d2))
 
 
 def lex_order(i: IdxArray, j: IdxArray, n: int) -> IdxArray:
     """Permutation sorting pairs by ``(i, j)``: two stable radix passes when ``n < 2**16``."""
     dtype = np.uint16 if n < 2**16 else np.int64
     by_j = np.argsort(j.astype(dtype), kind="stable")
-    return by_j[np.argsort(np.take(i, by_j).astype(dtype), kind="stable")]
+    return by_j[np.argsort(i.take(by_j).astype(dtype), kind="stable")]
 
 
 def _dense_pairs(pos: F64, radius: float) -> Pairs:
@@ -71,11 +77,13 @@ def _dense_pairs(pos: F64, radius: float) -> Pairs:
     dy = y[None, :] - y[:, None]
     d2 = dx * dx
     d2 += dy * dy
-    mask = d2 < (radius * _LOOSE) ** 2
-    mask &= _upper_mask(n)
-    flat = np.flatnonzero(mask)  # row-major: already sorted by (i, j)
-    i, j = np.divmod(flat, n)
-    return Pairs(i, j, np.take(dx, flat), np.take(dy, flat), np.sqrt(np.take(d2, flat)))
+    mask = d2 < radius * radius
+    upper, row = _upper_mask(n)
+    mask &= upper
+    flat = mask.ravel().nonzero()[0]  # row-major: already sorted by (i, j)
+    i = row.take(flat)
+    e2 = d2.take(flat)
+    return Pairs(i, flat - i * n, flat, dx.take(flat), dy.take(flat), e2, np.sqrt(e2))
 
 
 def _grid_pairs(pos: F64, radius: float) -> Pairs:
@@ -99,15 +107,15 @@ def _grid_pairs(pos: F64, radius: float) -> Pairs:
     a, b = a[keep], b[keep]
     i, j = np.minimum(a, b), np.maximum(a, b)
     pairs = edge_distances(pos, i, j)
-    pairs = pairs.select(pairs.dist < radius * _LOOSE)
+    pairs = pairs.select(pairs.d2 < radius * radius)
     return pairs.select(lex_order(pairs.i, pairs.j, n))
 
 
 def radius_pairs(pos: F64, radius: float, *, grid: bool) -> Pairs:
-    """All pairs closer than ``radius``, canonical (``i < j``, sorted by ``(i, j)``).
+    """All pairs closer than ``radius`` (``dx² + dy² < radius²``), canonical (``i < j``, sorted).
 
     Both searches give bit-identical output: offsets and distances come from the same
-    floating-point operations on the same coordinates.
+    floating-point operations on the same coordinates, and the same test selects them.
 
     Args:
         pos: (n, 2) positions, m.
@@ -117,9 +125,7 @@ def radius_pairs(pos: F64, radius: float, *, grid: bool) -> Pairs:
     Returns:
         The :class:`Pairs` with ``dist < radius``.
     """
-    pairs = (_grid_pairs if grid else _dense_pairs)(pos, radius)
-    keep = pairs.dist < radius
-    return pairs if keep.all() else pairs.select(keep)
+    return (_grid_pairs if grid else _dense_pairs)(pos, radius)
 
 
 def nearest_from_edges(
@@ -143,12 +149,12 @@ def nearest_from_edges(
     """
     i, j = pairs.i, pairs.j
     counts = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
-    valid = np.arange(k)[None, :] < counts[:, None]  # slot s is filled iff degree > s
+    valid = _row_starts(k, 1)[None, :] < counts[:, None]  # slot s is filled iff degree > s
     if not i.size:
         return np.zeros((n, k), dtype=np.intp), np.zeros((n, k)), valid
     if dense:
         width = n
-        cells = np.concatenate([i * n + j, j * n + i])
+        cells = np.concatenate((pairs.key, j * n + i))
         col_nbr = None
     else:
         src = np.concatenate([j, i])  # (j → i) first: a stable sort by src keeps dst increasing
@@ -156,19 +162,21 @@ def nearest_from_edges(
         width = max(int(counts.max()), k)
         col = np.arange(src.size) - np.repeat(np.cumsum(counts) - counts, counts)
         cells = np.empty_like(order)
-        cells[order] = np.take(src, order) * width + col  # table cell of each directed edge
+        cells[order] = src.take(order) * width + col  # table cell of each directed edge
         col_nbr = np.zeros(n * width, dtype=np.intp)
         col_nbr[cells] = np.concatenate([i, j])
-    table = np.full(n * width, np.inf)
-    table[cells] = np.concatenate([pairs.dist, pairs.dist])
+    table = np.empty(n * width)
+    table.fill(np.inf)
+    table[cells] = np.concatenate((pairs.dist, pairs.dist))
     wtab = np.zeros(n * width)
-    wtab[cells] = np.concatenate([weight, weight])
+    wtab[cells] = np.concatenate((weight, weight))
     grid = table.reshape(n, width)
-    base = np.arange(n) * width
-    pick = np.empty((n, k), dtype=np.intp)
+    base = _row_starts(n, width)
     if k <= 8:  # k argmin passes beat an argpartition of every row
+        pick = np.empty((n, k), dtype=np.intp)
         for s in range(k):
-            c = grid.argmin(axis=1) + base  # first minimum: the lower neighbour index
+            c = grid.argmin(axis=1)  # first minimum: the lower neighbour index
+            c += base
             pick[:, s] = c
             if s + 1 < k:
                 table[c] = np.inf
@@ -176,9 +184,16 @@ def nearest_from_edges(
         part = np.argpartition(grid, k - 1, axis=1)[:, :k]
         sub = np.lexsort((part, np.take_along_axis(grid, part, axis=1)), axis=1)
         pick = np.take_along_axis(part, sub, axis=1) + base[:, None]
-    pick = np.where(valid, pick, 0)
-    nbr = pick % width if col_nbr is None else np.take(col_nbr, pick)
-    return np.where(valid, nbr, 0), np.where(valid, np.take(wtab, pick), 0.0), valid
+    # Past a robot's degree, argmin lands on an arbitrary (spent) cell: mask those slots.
+    nbr = pick % width if col_nbr is None else col_nbr.take(pick)
+    return nbr * valid, wtab.take(pick) * valid, valid
+
+
+@lru_cache(maxsize=16)
+def _row_starts(n: int, width: int) -> IdxArray:
+    base = np.arange(n) * width
+    base.flags.writeable = False
+    return base
 
 
 def spawn_separated(

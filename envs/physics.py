@@ -61,6 +61,8 @@ class World:
         self._read_buf = pmb.Buffer()
         self._force_buf = pmb.Buffer()
         self._rows = np.zeros(0, dtype=np.intp)
+        self._robot_rows = np.zeros(0, dtype=np.intp)
+        self._robot_of_row = np.zeros(0, dtype=np.intp)
         self._row_ids = np.zeros(0, dtype=np.uintp)
         self._forces = np.zeros(0, dtype=np.float64)
         self._state = np.zeros((self.n, 4), dtype=np.float64)
@@ -83,6 +85,8 @@ class World:
         loc = np.clip(np.searchsorted(sorted_ids, ids), 0, self.n - 1)
         hit = sorted_ids[loc] == ids
         self._rows = np.where(hit, self._id_order[loc], -1)
+        self._robot_rows = np.flatnonzero(self._rows >= 0)  # buffer rows holding robots
+        self._robot_of_row = self._rows[self._robot_rows]  # ... and the robot in each
         self._row_ids = ids.copy()
         self._forces = np.zeros(2 * ids.shape[0], dtype=np.float64)
         self._force_buf.set_float_buf(self._forces)
@@ -101,8 +105,7 @@ class World:
         rows = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
         if ids.shape != self._rows.shape or not np.array_equal(ids, self._row_ids):
             self._map_rows(ids)
-        robot = self._rows >= 0
-        self._state[self._rows[robot]] = rows[robot]
+        self._state[self._robot_of_row] = rows[self._robot_rows]
         return self._state
 
     def step(self, accel: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -115,8 +118,7 @@ class World:
             (n, 4) state after the step, as :meth:`read`.
         """
         forces = self._forces.reshape(-1, 2)
-        robot = self._rows >= 0
-        forces[robot] = self.config.robot_mass * accel[self._rows[robot]]
+        forces[self._robot_rows] = self.config.robot_mass * accel[self._robot_of_row]
         for _ in range(self.config.substeps):
             # pymunk zeroes body forces after each step: rewrite them, in one batched call.
             pmb.set_space_bodies(self.space, pmb.BodyFields.FORCE, self._force_buf)
