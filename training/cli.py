@@ -11,13 +11,14 @@ from typing import Any
 import torch
 import tyro
 
-from .config import EvaluateConfig, OfflineConfig, OnlineConfig, RecordConfig
+from .config import EvaluateConfig, MonitorConfig, OfflineConfig, OnlineConfig, RecordConfig
 
 SUBCOMMANDS: dict[str, Callable[..., Any]] = {
     "train": OnlineConfig,
     "record": RecordConfig,
     "train-offline": OfflineConfig,
     "evaluate": EvaluateConfig,
+    "monitor": MonitorConfig,
 }
 """Subcommand name -> its frozen config dataclass (each field is a flag)."""
 
@@ -60,6 +61,11 @@ def main(args: Sequence[str] | None = None) -> None:
         from .evaluate import summary as evaluate_summary
 
         print(evaluate_summary(run_evaluate(cfg), cfg))
+        return
+    if isinstance(cfg, MonitorConfig):
+        from .monitor import main as run_monitor_cli
+
+        print(run_monitor_cli(cfg))
         return
     raise AssertionError(f"no runner for {type(cfg).__name__}")  # pragma: no cover
 

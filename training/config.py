@@ -290,3 +290,56 @@ class EvaluateConfig:
     """Folder for <protocol>.csv and <protocol>.md."""
     figures_dir: str | None = "docs"
     """Folder for the figures (None: no figures)."""
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """`swarmgraph monitor`: watch a FormationEnv with scheduled link outages, identify its graph
+    window by window and alarm on links whose weight collapses (docs/reliability.md)."""
+
+    n_robots: int = 50
+    """Robots of the formation."""
+    p: float = 0.2
+    """Erdős–Rényi edge probability of the nominal (fault-free) graph."""
+    formation_radius: float = 4.0
+    """Radius of the ring of formation slots, m (0 stacks the slots, where collisions dominate)."""
+    outage_fraction: float = 0.1
+    """Fraction of the nominal links given one scheduled outage (0: a fault-free run)."""
+    outage_windows: int = 5
+    """Duration of every outage, in windows."""
+    window: int = 500
+    """Window length d, env steps (non-overlapping windows; 500 × 0.04 s = 20 s)."""
+    windows: int = 12
+    """Monitored windows after the burn-in (the first ``baseline_windows`` calibrate)."""
+    burn_in: int = 200
+    """Env steps before the first window (the robots settle onto their slots)."""
+    identifier: Literal["least-squares", "learned"] = "least-squares"
+    """least-squares: couplings of the nominal links by least squares on the consensus law;
+    learned: a GraphIdentifier checkpoint (``checkpoint``)."""
+    checkpoint: str = "checkpoints/formation.pt"
+    """The learned identifier's checkpoint (identifier = learned only)."""
+    ridge: float = 1e-6
+    """Least squares: Tikhonov weight relative to the normal matrix's mean diagonal."""
+    collapse_ratio: float = 0.5
+    """A link is low in a window when its weight < collapse_ratio × its baseline; in (0, 1)."""
+    confirm_windows: int = 1
+    """Consecutive low (high) windows that raise (clear) an alarm."""
+    baseline_windows: int = 3
+    """First windows taken as the healthy baseline (outages start after them)."""
+    baseline: Literal["link", "population"] = "population"
+    """link: each link's median over the baseline windows; population: one median of all links."""
+    within: int = 3
+    """Recall counts outages alarmed within this many windows of their start."""
+    seed: int = 0
+    """The one seed of the episode (graph, spawn, noise) and of the outage draw."""
+    rerun: str = "save"
+    """Rerun sink: save | save:PATH | serve | connect:URL | none (save: runs/NAME/recording.rrd)."""
+    run_root: str = "runs"
+    """Folder holding run directories."""
+    name: str | None = None
+    """Run name (default: monitor-seed<seed>)."""
+
+    @property
+    def run_name(self) -> str:
+        """The run directory's name."""
+        return self.name or f"monitor-seed{self.seed}"
