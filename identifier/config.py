@@ -47,6 +47,12 @@ class IdentifierConfig:
     """Relative dual-change tolerance ε of Algorithm 1 (the paper's 1e-5)."""
     grad_iterations: int | None = 20
     """Final solver iterations that carry gradient (None = all K; see identifier.solver)."""
+    solver_knn: int | None = None
+    """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
+    O(n·k′) solver work); None (default) runs the full solver."""
+    solver_compiled: bool = False
+    """Run the no-grad solver iterations as torch.compile'd fused blocks (fast at large n; the
+    first call per dtype compiles for tens of seconds)."""
 
     @property
     def state_dim(self) -> int:

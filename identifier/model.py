@@ -14,6 +14,7 @@ from identifier.config import IdentifierConfig
 from identifier.edges import check_finite
 from identifier.encoder import TrajectoryEncoder
 from identifier.solver import SolverState, solve_graph
+from identifier.solver_knn import solve_graph_knn, to_dense
 
 
 @dataclass(frozen=True)
@@ -120,16 +121,32 @@ class GraphIdentifier(nn.Module):
         if power is not None:
             dist = dist.clamp_min(torch.finfo(dist.dtype).tiny) ** power
         cfg = self.config
-        solver_adj, sstate = solve_graph(
-            dist,
-            alpha,
-            beta,
-            iterations=cfg.solver_iterations,
-            tol=cfg.solver_tol,
-            state=None if state is None else state.restart(),
-            grad_iterations=cfg.grad_iterations,
-            return_state=True,
-        )
+        start = None if state is None else state.restart()
+        if cfg.solver_knn is not None and cfg.solver_knn < dist.shape[-1] - 1:
+            graph = solve_graph_knn(
+                dist=dist,
+                k_prime=cfg.solver_knn,
+                alpha=alpha,
+                beta=beta,
+                iterations=cfg.solver_iterations,
+                tol=cfg.solver_tol,
+                state=start,
+                grad_iterations=cfg.grad_iterations,
+                compiled=cfg.solver_compiled,
+            )
+            solver_adj, sstate = to_dense(graph), graph.state
+        else:
+            solver_adj, sstate = solve_graph(
+                dist,
+                alpha,
+                beta,
+                iterations=cfg.solver_iterations,
+                tol=cfg.solver_tol,
+                state=start,
+                grad_iterations=cfg.grad_iterations,
+                compiled=cfg.solver_compiled,
+                return_state=True,
+            )
         adj = solver_adj if self.calibration is None else self.calibration(solver_adj)
         return Identification(adj, alpha, beta, sstate, solver_adj)
 
