@@ -22,7 +22,8 @@ from typing_extensions import override
 from envs.config import SwarmConfig
 from envs.faults import LinkFaults, check_drop_prob
 from envs.geometry import Geometry, edges_to_dense, pos_diff
-from envs.neighbors import Pairs, nearest_from_edges, spawn_separated
+from envs.io import build_spaces, observations, parse_actions
+from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
 from envs.rendering import draw_frame
 
@@ -33,7 +34,6 @@ F32 = NDArray[np.float32]
 IdxArray = NDArray[np.intp]
 Edges = tuple[Pairs, F64, F64 | None]
 """A nominal graph: canonical pairs, (E,) weights (> 0) and (E,) σ-norms or None."""
-_SLOT = 5  # per neighbour slot: dx, dy, dvx, dvy, edge weight (0 = empty slot)
 
 
 class GroundTruthEnv(Protocol):
@@ -94,23 +94,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._cycles = 0
 
     def _build_spaces(self) -> None:
-        cfg, k = self._config, self._config.n_neighbors
-        p_hi, v_hi = 2 * cfg.arena_size, cfg.max_speed_obs
-        slot = [p_hi, p_hi, v_hi, v_hi, 1.0]
-        high = np.array([p_hi, p_hi, v_hi, v_hi, *slot * k], dtype=np.float32)
-        low = -high
-        low[4 + _SLOT - 1 :: _SLOT] = 0.0  # weights are non-negative
-        self._obs_low, self._obs_high = low, high
-        self._obs_spaces = {
-            a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents
-        }
-        acc = cfg.max_accel
-        self._act_spaces = {
-            a: gymnasium.spaces.Box(-acc, acc, shape=(2,), dtype=np.float32)
-            for a in self.possible_agents
-        }
-        s_hi = np.tile(np.array([cfg.arena_size] * 2 + [v_hi] * 2, dtype=np.float32), self.n_robots)
-        self.state_space = gymnasium.spaces.Box(-s_hi, s_hi, dtype=np.float32)
+        spaces = build_spaces(self._config, self.possible_agents)
+        self._obs_low, self._obs_high = spaces.obs_low, spaces.obs_high
+        self._obs_spaces, self._act_spaces = spaces.observation, spaces.action
+        self.state_space = spaces.state
 
     # ----- task hooks -------------------------------------------------------------------------
     def _episode_config(self, options: Mapping[str, Any]) -> SwarmConfig:
@@ -200,7 +187,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def actions_from_array(self, accel: F64) -> dict[str, F32]:
         """Turn (n, 2) accelerations into ``{agent: float32 action}`` clipped to the Box."""
         acc = self._config.max_accel
-        arr = np.clip(accel, -acc, acc).astype(np.float32)
+        arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
         return dict(zip(self.agents, arr, strict=False))  # agents: all robots or none
 
     # ----- ParallelEnv API --------------------------------------------------------------------
@@ -276,33 +263,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
 
     # ----- internals --------------------------------------------------------------------------
     def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
-        n = self.n_robots
-        if list(actions) == self.possible_agents:  # fast path: one conversion for all robots
-            try:
-                accel = np.array(list(actions.values()), dtype=np.float64)
-            except (ValueError, TypeError):
-                accel = np.zeros(0)
-            if accel.shape == (n, 2):
-                return self._check_finite(accel)
-        accel = np.zeros((n, 2))
-        for agent, action in actions.items():
-            if agent not in self.index:
-                raise ValueError(
-                    f"unknown agent {agent!r} in actions; agents are robot_0 … robot_{n - 1}"
-                )
-            arr = np.asarray(action, dtype=np.float64)
-            if arr.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
-            accel[self.index[agent]] = arr
-        return self._check_finite(accel)
-
-    def _check_finite(self, accel: F64) -> F64:
-        bad = ~np.isfinite(accel).all(axis=1)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise ValueError(f"action of {self.possible_agents[i]} is not finite: {accel[i]}")
-        acc = self._config.max_accel
-        return np.clip(accel, -acc, acc)  # PettingZoo convention: clip to the action Box
+        return parse_actions(actions, self.possible_agents, self.index, self._config.max_accel)
 
     def _update(self, state: F64) -> Geometry:
         self._state[:] = state
@@ -336,20 +297,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         return Geometry(*self._pos_vel, pairs, w, sdist)
 
     def _observations(self, geom: Geometry) -> dict[str, F32]:
-        n, k = self.n_robots, self._config.n_neighbors
-        kc = min(k, n - 1)
-        dense = not self._grid
-        nbr, weight, valid = nearest_from_edges(n, geom.edges, geom.edge_weight, kc, dense=dense)
-        targets = self._targets()
-        own = self._state if targets is None else self._state - np.pad(targets, ((0, 0), (0, 2)))
-        obs = np.zeros((n, 4 + _SLOT * k))
-        obs[:, :4] = own
-        slots = obs[:, 4 : 4 + _SLOT * kc].reshape(n, kc, _SLOT)
-        rel = slots[:, :, :4]
-        np.subtract(own.take(nbr, axis=0), own[:, None, :], out=rel)
-        rel *= valid[:, :, None]
-        slots[:, :, 4] = weight
-        obs32 = obs.astype(np.float32)
-        np.maximum(obs32, self._obs_low, out=obs32)  # cast first, then clip to the Box
-        np.minimum(obs32, self._obs_high, out=obs32)
-        return dict(zip(self.agents, obs32, strict=False))  # agents: all robots or none
+        obs = observations(
+            self._state,
+            self._targets(),
+            geom,
+            self._config.n_neighbors,
+            dense=not self._grid,
+            bounds=(self._obs_low, self._obs_high),
+        )
+        return dict(zip(self.agents, obs, strict=False))  # agents: all robots or none

@@ -130,8 +130,9 @@ def flocking_control_edges(geom: Geometry, config: FlockingConfig) -> F64:
     fy = coef * e.dy + w * dvy
     target = np.asarray(config.target, dtype=np.float64)
     accel = -config.c1 * (geom.pos - target) - config.c2 * geom.vel
-    accel[:, 0] += geom.edge_sum(fx, antisymmetric=True)
-    accel[:, 1] += geom.edge_sum(fy, antisymmetric=True)
+    sx, sy = geom.edge_sums(fx, fy, antisymmetric=True)
+    accel[:, 0] += sx
+    accel[:, 1] += sy
     return accel
 
 
@@ -148,8 +149,9 @@ def formation_control_edges(geom: Geometry, targets: F64, config: FormationConfi
     """
     err = geom.pos - targets
     w, e = geom.edge_weight, geom.edges
-    lap_err = np.empty_like(err)  # Σ_j a_ij (e_i − e_j) = −Σ_j a_ij ((q_j − q_i) − (c_j − c_i))
-    for axis, dq in enumerate((e.dx, e.dy)):
-        dc = targets[:, axis].take(e.j) - targets[:, axis].take(e.i)
-        lap_err[:, axis] = -geom.edge_sum(w * (dq - dc), antisymmetric=True)
+    # Σ_j a_ij (e_i − e_j) = −Σ_j a_ij ((q_j − q_i) − (c_j − c_i))
+    dcx = targets[:, 0].take(e.j) - targets[:, 0].take(e.i)
+    dcy = targets[:, 1].take(e.j) - targets[:, 1].take(e.i)
+    sx, sy = geom.edge_sums(w * (e.dx - dcx), w * (e.dy - dcy), antisymmetric=True)
+    lap_err = -np.stack((sx, sy), axis=1)
     return -config.stiffness * (lap_err + config.anchor_gain * err) - config.damping_gain * geom.vel

@@ -124,7 +124,6 @@ class FlockingEnv(SwarmEnv):
         d, w, (dvx, dvy) = self._config.desired_distance, geom.edge_weight, geom.dvel
         # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²), summed per robot over its edges.
         gap = geom.edge_dist - d
-        cost = geom.edge_sum(w * (gap * gap + dvx * dvx + dvy * dvy))
-        deg = geom.degree
+        cost, deg = geom.edge_sums(w * (gap * gap + dvx * dvx + dvy * dvy), w)
         cost /= np.maximum(deg, 1e-12)
         return -np.where(deg > 0, np.maximum(cost, 0.0), 1.0)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,10 @@ def edges_to_dense(n: int, i: IdxArray, j: IdxArray, weight: F64) -> F64:
     return adj
 
 
-def _frozen(arr: F64) -> F64:
+_A = TypeVar("_A", bound=np.ndarray)
+
+
+def _frozen(arr: _A) -> _A:
     arr.flags.writeable = False
     return arr
 
@@ -86,11 +90,6 @@ class Geometry:
         return vx.take(j) - vx.take(i), vy.take(j) - vy.take(i)
 
     @cached_property
-    def degree(self) -> F64:
-        """(n,) weighted degrees ``Σ_j a_ij``."""
-        return _frozen(self.edge_sum(self.edge_weight))
-
-    @cached_property
     def adj(self) -> F64:
         """(n, n) dense graph (built on first use), symmetric, zero diagonal."""
         return _frozen(edges_to_dense(self.n, self.edges.i, self.edges.j, self.edge_weight))
@@ -105,17 +104,24 @@ class Geometry:
         """(n, n, 2) ``pos[j] − pos[i]`` at ``[i, j]`` (built on first use)."""
         return _frozen(pos_diff(self.pos))
 
-    def edge_sum(self, values: F64, antisymmetric: bool = False) -> F64:
-        """Per-robot sums over incident edges: ``out_i = Σ_j v_ij``.
+    @cached_property
+    def _sum_index(self) -> IdxArray:
+        """(4E,) bins ``i, j, n + i, n + j``: two per-robot edge sums in one ``bincount``."""
+        i, j, n = self.edges.i, self.edges.j, self.n
+        return _frozen(np.concatenate((i, j, i + n, j + n)))
+
+    def edge_sums(self, a: F64, b: F64, *, antisymmetric: bool = False) -> tuple[F64, F64]:
+        """Two per-robot sums over incident edges, ``out_i = Σ_j v_ij``, in one pass.
 
         Args:
-            values: (E,) per-edge values ``v_ij`` for ``i < j``.
-            antisymmetric: If True ``v_ji = −v_ij`` (e.g. a relative vector), else ``v_ji = v_ij``.
+            a: (E,) per-edge values ``v_ij`` for ``i < j`` (first sum).
+            b: (E,) the same for the second sum.
+            antisymmetric: If True ``v_ji = −v_ij`` (a relative vector), else ``v_ji = v_ij``.
 
         Returns:
-            (n,) sums.
+            Two (n,) arrays.
         """
         n = self.n
-        first = np.bincount(self.edges.i, values, n).astype(np.float64, copy=False)
-        second = np.bincount(self.edges.j, values, n).astype(np.float64, copy=False)
-        return first - second if antisymmetric else first + second
+        weights = np.concatenate((a, -a, b, -b) if antisymmetric else (a, a, b, b))
+        out = np.bincount(self._sum_index, weights, 2 * n).astype(np.float64, copy=False)
+        return out[:n], out[n:]

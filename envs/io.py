@@ -1,0 +1,119 @@
+"""What crosses the env boundary: spaces, action parsing and observation assembly (numpy)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+import gymnasium
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.config import SwarmConfig
+from envs.geometry import Geometry
+from envs.neighbors import nearest_from_edges
+
+__all__ = ["SLOT", "Spaces", "build_spaces", "observations", "parse_actions"]
+
+F64 = NDArray[np.float64]
+F32 = NDArray[np.float32]
+SLOT = 5
+"""Entries per neighbour slot: dx, dy (m), dvx, dvy (m/s), edge weight (0 = empty slot)."""
+
+
+class Spaces(NamedTuple):
+    """Observation/action/state spaces of a swarm env and the observation bounds."""
+
+    observation: Mapping[str, gymnasium.spaces.Box]
+    action: Mapping[str, gymnasium.spaces.Box]
+    state: gymnasium.spaces.Box
+    obs_low: F32
+    obs_high: F32
+
+
+def build_spaces(cfg: SwarmConfig, agents: Sequence[str]) -> Spaces:
+    """Spaces for ``agents`` under ``cfg`` (one shared Box instance per agent and kind).
+
+    Observation: ``4 + 5 K`` float32 entries (own x, y, vx, vy, then K neighbour slots);
+    positions within ±2 arena sizes (m), velocities within ±``max_speed_obs`` (m/s), weights
+    in [0, 1]. Action: ``(2,)`` accelerations within ±``max_accel`` (m/s²). State: ``(4 n,)``.
+    """
+    k = cfg.n_neighbors
+    p_hi, v_hi = 2 * cfg.arena_size, cfg.max_speed_obs
+    slot = [p_hi, p_hi, v_hi, v_hi, 1.0]
+    high = np.array([p_hi, p_hi, v_hi, v_hi, *slot * k], dtype=np.float32)
+    low = -high
+    low[4 + SLOT - 1 :: SLOT] = 0.0  # weights are non-negative
+    obs = {a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in agents}
+    acc = cfg.max_accel
+    act = {a: gymnasium.spaces.Box(-acc, acc, shape=(2,), dtype=np.float32) for a in agents}
+    s_hi = np.tile(np.array([cfg.arena_size] * 2 + [v_hi] * 2, dtype=np.float32), len(agents))
+    return Spaces(obs, act, gymnasium.spaces.Box(-s_hi, s_hi, dtype=np.float32), low, high)
+
+
+def parse_actions(
+    actions: Mapping[str, Any], agents: Sequence[str], index: Mapping[str, int], max_accel: float
+) -> F64:
+    """``{agent: (2,) acceleration}`` -> (n, 2) float64 in m/s², clipped to ±``max_accel``.
+
+    Missing agents get zero acceleration. Raises ValueError for an unknown agent, a wrong
+    shape or a non-finite value (naming the agent).
+    """
+    n = len(agents)
+    accel = None
+    if list(actions) == agents:  # fast path: one conversion for all robots
+        try:
+            accel = np.array(list(actions.values()), dtype=np.float64)
+        except (ValueError, TypeError):
+            accel = None
+    if accel is None or accel.shape != (n, 2):
+        accel = np.zeros((n, 2))
+        for agent, action in actions.items():
+            if agent not in index:
+                raise ValueError(
+                    f"unknown agent {agent!r} in actions; agents are robot_0 … robot_{n - 1}"
+                )
+            arr = np.asarray(action, dtype=np.float64)
+            if arr.shape != (2,):
+                raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
+            accel[index[agent]] = arr
+    if not np.isfinite(accel).all():
+        i = int(np.argmax(~np.isfinite(accel).all(axis=1)))
+        raise ValueError(f"action of {agents[i]} is not finite: {accel[i]}")
+    np.minimum(accel, max_accel, out=accel)  # PettingZoo convention: clip to the action Box
+    return np.maximum(accel, -max_accel, out=accel)
+
+
+def observations(
+    state: F64,
+    targets: F64 | None,
+    geom: Geometry,
+    k: int,
+    *,
+    dense: bool,
+    bounds: tuple[F32, F32],
+) -> F32:
+    """(n, 4 + 5 k) float32 observations, one row per robot, clipped to ``bounds``.
+
+    Args:
+        state: (n, 4) x, y (m), vx, vy (m/s).
+        targets: (n, 2) references the positions are reported against (None: the origin).
+        geom: The step's geometry (its edges are the communication graph).
+        k: Neighbour slots per robot; the nearest graph neighbours fill them, nearest first.
+        dense: K-nearest layout (see :func:`envs.neighbors.nearest_from_edges`).
+        bounds: (low, high), each (4 + 5 k,), float32.
+    """
+    n = state.shape[0]
+    kc = min(k, n - 1)
+    nbr, weight, valid = nearest_from_edges(n, geom.edges, geom.edge_weight, kc, dense=dense)
+    own = state if targets is None else state - np.pad(targets, ((0, 0), (0, 2)))
+    obs = np.zeros((n, 4 + SLOT * k))
+    obs[:, :4] = own
+    slots = obs[:, 4 : 4 + SLOT * kc].reshape(n, kc, SLOT)
+    rel = slots[:, :, :4]
+    np.subtract(own.take(nbr, axis=0), own[:, None, :], out=rel)
+    rel *= valid[:, :, None]
+    slots[:, :, 4] = weight
+    obs32 = obs.astype(np.float32)
+    np.maximum(obs32, bounds[0], out=obs32)  # cast first, then clip to the Box
+    return np.minimum(obs32, bounds[1], out=obs32)
