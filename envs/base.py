@@ -1,8 +1,16 @@
 """``SwarmEnv``: the shared PettingZoo ``ParallelEnv`` core of the flocking and formation tasks.
 
-Per step the env reads every robot's state once, computes one pairwise-distance matrix and the
-task's ground-truth graph, and reuses both for observations, rewards, the scripted policies
-(through :attr:`SwarmEnv.geometry`) and :meth:`SwarmEnv.adjacency`.
+Per step the env reads every robot's state once, runs one neighbour search (the task's nominal
+graph as a canonical edge list), applies the communication faults (:mod:`envs.faults`) and
+reuses the resulting :class:`envs.geometry.Geometry` for observations, rewards, the scripted
+policies (through :attr:`SwarmEnv.geometry`) and :meth:`SwarmEnv.adjacency`.
+
+Faults: ``link_drop_prob`` (config field or ``reset(options={"link_drop_prob": p})``) takes each
+link down independently in each step, drawn from ``env.np_random`` (no draw at all when 0);
+``reset(options={"outages": [(i, j, start_step, end_step), ...]})`` and
+:meth:`SwarmEnv.schedule_outage` take a link down for ``start_step <= t < end_step``. The ground
+truth, the observations and the policies all see the same degraded graph;
+:meth:`SwarmEnv.nominal_adjacency` is the graph without faults.
 """
 
 from __future__ import annotations
@@ -235,7 +243,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         live = self.agents
         obs, rew = self._observations(geom), self._rewards(geom).tolist()
         truncated = self._cycles >= self.max_cycles
-        rewards = {a: rew[self.index[a]] for a in live}
+        rewards = dict(zip(live, rew, strict=True))  # live: all robots, in index order
         terms = dict.fromkeys(live, False)
         truncs = dict.fromkeys(live, truncated)
         if truncated:

@@ -33,7 +33,10 @@ class FlockingEnv(SwarmEnv):
     Ground truth (:meth:`adjacency`): the proximity graph of radius ``comm_radius``, weighted as
     the controller weighs its neighbours, ``a_ij = ρ_h(‖q_j − q_i‖_σ / ‖r‖_σ)`` in [0, 1]
     (1 up to ≈ 0.53 m for the defaults, cosine roll-off, 0 from ``comm_radius`` on). It is
-    recomputed every step. Observation neighbour slots use the same graph.
+    recomputed every step. Observation neighbour slots use the same graph. Above
+    ``spatial_index_threshold`` robots (default 300) the neighbour search is a cell list of cell
+    size ``comm_radius`` (O(n) at bounded density) instead of all pairs; both give bit-identical
+    graphs, observations and actions. Under communication faults it is the degraded graph.
 
     Reward of robot i (higher is better, 0 is perfect): minus the ``a_ij``-weighted mean over
     its neighbours of ``(‖q_j − q_i‖ − d)²`` (lattice) plus ``‖p_j − p_i‖²`` (velocity
@@ -43,7 +46,8 @@ class FlockingEnv(SwarmEnv):
     authors' point-mass simulation does); set ``c1=c2=0`` for a free α-lattice.
 
     Episode options (``reset(options=...)``): ``desired_distance``, ``spawn_size``,
-    ``comm_radius``; they last one episode, unknown keys are ignored.
+    ``comm_radius``, ``link_drop_prob``, ``outages``; they last one episode, unknown keys are
+    ignored.
 
     Example:
         >>> import envs

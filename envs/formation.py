@@ -26,7 +26,8 @@ class FormationEnv(SwarmEnv):
     At every reset an Erdős–Rényi graph G(n, p) is drawn from ``self.np_random`` (or taken from
     ``reset(options={"adjacency": A})``; ``options={"p": p}`` changes p for one episode). It is the
     communication graph *and* the ground truth (:meth:`adjacency`, binary, constant over the
-    episode). The robot count is fixed per instance.
+    episode unless communication faults take links down: ``link_drop_prob``, ``outages``, see
+    :mod:`envs.base`). The robot count is fixed per instance.
 
     Each robot has a target slot ``c_i`` (all at the origin by default, as in the paper's model;
     on a circle of ``formation_radius`` otherwise). The scripted :class:`envs.FormationPolicy`

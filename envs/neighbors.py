@@ -106,9 +106,15 @@ def _grid_pairs(pos: F64, radius: float) -> Pairs:
     keep = ~self_cell | (a < b)  # same cell: each unordered pair once, no self-pair
     a, b = a[keep], b[keep]
     i, j = np.minimum(a, b), np.maximum(a, b)
-    pairs = edge_distances(pos, i, j)
-    pairs = pairs.select(pairs.d2 < radius * radius)
-    return pairs.select(lex_order(pairs.i, pairs.j, n))
+    x, y = pos[:, 0], pos[:, 1]
+    dx = x.take(j) - x.take(i)
+    dy = y.take(j) - y.take(i)
+    d2 = dx * dx
+    d2 += dy * dy
+    near = (d2 < radius * radius).nonzero()[0]
+    i, j = i.take(near), j.take(near)
+    order = lex_order(i, j, n)
+    return edge_distances(pos, i.take(order), j.take(order))  # the same bits as _dense_pairs
 
 
 def radius_pairs(pos: F64, radius: float, *, grid: bool) -> Pairs:
