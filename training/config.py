@@ -241,10 +241,13 @@ class EvaluateConfig:
 
     checkpoint: str | None = None
     """Identifier to evaluate on every selected protocol; None: the shipped one per protocol
-    (checkpoints/formation.pt for formation, physical and size; checkpoints/flocking.pt)."""
+    (checkpoints/formation.pt for formation and physical, checkpoints/formation_small.pt
+    (trained on n ≤ 20) for size, checkpoints/flocking.pt for flocking)."""
     compare: tuple[str, ...] = ("checkpoints/formation_paper.pt",)
-    """Further checkpoints reported side by side on the formation-type protocols (missing
+    """Further checkpoints reported side by side on formation and physical (missing
     files are skipped), e.g. the paper-configuration model."""
+    flocking_compare: tuple[str, ...] = ("checkpoints/flocking_offline.pt",)
+    """Further checkpoints reported side by side on flocking (missing files are skipped)."""
     protocols: tuple[Protocol, ...] = ("formation", "flocking", "physical", "size")
     """Protocols to run."""
     graphs: int = 20
@@ -262,6 +265,8 @@ class EvaluateConfig:
     tolerance."""
     size_n_values: tuple[int, ...] = (10, 20, 50, 100)
     """Size generalisation: robot counts (the model is trained on n ≤ 20)."""
+    size_p_values: tuple[float, ...] = (0.2, 0.4)
+    """Size generalisation: edge probabilities."""
     flocking_robots: int = 50
     """Flocking: robots per episode (paper: 50)."""
     flocking_episodes: int = 2
@@ -276,7 +281,7 @@ class EvaluateConfig:
     """Physical formation: episodes per p."""
     physical_burn_in: int = 100
     """Physical formation: steps discarded before the window."""
-    physical_window: int = 1000
+    physical_window: int = 5000
     """Physical formation: window length, steps."""
     physical_formation_radius: float = 4.0
     """Physical formation: radius of the ring of formation slots, m (0 stacks every slot at the
@@ -303,6 +308,10 @@ class MonitorConfig:
     """Erdős–Rényi edge probability of the nominal (fault-free) graph."""
     formation_radius: float = 4.0
     """Radius of the ring of formation slots, m (0 stacks the slots, where collisions dominate)."""
+    stiffness: float = 1.0
+    """k_p of the formation controller, 1/s² (FormationConfig.stiffness)."""
+    damping_gain: float = 2.0
+    """k_d of the formation controller, 1/s (FormationConfig.damping_gain)."""
     outage_fraction: float = 0.1
     """Fraction of the nominal links given one scheduled outage (0: a fault-free run)."""
     outage_windows: int = 5

@@ -35,7 +35,7 @@ from .protocols import (
 from .runtime import atomic_write
 
 METRICS = ("mae", "l1_sum", "auroc", "auprc", "f1_at_k", "f1")
-SHIPPED = {"flocking": "checkpoints/flocking.pt"}
+SHIPPED = {"flocking": "checkpoints/flocking.pt", "size": "checkpoints/formation_small.pt"}
 DEFAULT_CHECKPOINT = "checkpoints/formation.pt"
 
 
@@ -94,10 +94,10 @@ def load_models(name: str, cfg: EvaluateConfig) -> dict[str, GraphIdentifier]:
     """The learned methods of a protocol: ``ours`` (+ the comparison checkpoints)."""
     path = cfg.checkpoint or SHIPPED.get(name, DEFAULT_CHECKPOINT)
     models = {"ours": GraphIdentifier.from_checkpoint(path)}
-    if name != "flocking":
-        for extra in cfg.compare:
-            if Path(extra).is_file() and Path(extra).resolve() != Path(path).resolve():
-                models[Path(extra).stem] = GraphIdentifier.from_checkpoint(extra)
+    extras = {"formation": cfg.compare, "physical": cfg.compare, "flocking": cfg.flocking_compare}
+    for extra in extras.get(name, ()):
+        if Path(extra).is_file() and Path(extra).resolve() != Path(path).resolve():
+            models[Path(extra).stem] = GraphIdentifier.from_checkpoint(extra)
     return models
 
 

@@ -70,7 +70,7 @@ def formation_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
 
 def size_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
     """Size generalisation: the formation sampler at the training sizes and at larger n."""
-    for i, p in enumerate(cfg.p_values):
+    for i, p in enumerate(cfg.size_p_values):
         for j, n in enumerate(cfg.size_n_values):
             count = max(2, cfg.graphs // 4) if n > 60 else cfg.graphs
             yield gaussian_cell(n, p, count, cfg.samples, cfg.sigma, _rng(cfg.seed, 2, i, j))
@@ -179,6 +179,25 @@ def neg_mean_distance(states: torch.Tensor) -> torch.Tensor:
     return torch.exp(-dist) * (1 - torch.eye(n, dtype=dist.dtype))
 
 
+def partial_correlation_centred(states: torch.Tensor) -> torch.Tensor:
+    """|partial correlation| of the robot-centred signals, from the pseudo-inverse covariance.
+
+    With x ~ N(0, L⁺ + σI) the constant mode has variance σ only, so the plain inverse of the
+    covariance carries a 1/(nσ) constant in every entry (``baselines.partial_correlation`` then
+    ranks pairs nearly at random); centring across robots and a pseudo-inverse give exactly
+    ``L(I + σL)⁻¹``, the strongest linear-Gaussian reference for this sampler.
+    """
+    x = states - states.mean(dim=1, keepdim=True)
+    x = x - x.mean(dim=2, keepdim=True)
+    flat = x.flatten(start_dim=2)
+    cov = flat @ flat.transpose(1, 2) / flat.shape[-1]
+    prec = torch.linalg.pinv(cov, hermitian=True, rtol=1e-6)
+    diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(prec.dtype).tiny)
+    pcorr = (-prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))).abs()
+    n = pcorr.shape[-1]
+    return pcorr * (1 - torch.eye(n, dtype=pcorr.dtype))
+
+
 def baseline_methods(protocol: str, iterations: int) -> dict[str, Method]:
     """Every baseline of ``identifier.baselines`` with the protocol's settings, plus the
     ranking-by-distance reference and the empty graph."""
@@ -190,6 +209,7 @@ def baseline_methods(protocol: str, iterations: int) -> dict[str, Method]:
         "distance_threshold": lambda x: baselines.distance_threshold(x, radius=1.2),
         "neg_mean_distance": neg_mean_distance,
         "partial_correlation": baselines.partial_correlation,
+        "partial_correlation_centred": partial_correlation_centred,
         "var1_least_squares": baselines.var1_least_squares,
         "empty": lambda x: x.new_zeros(x.shape[0], x.shape[1], x.shape[1]),
     }

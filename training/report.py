@@ -118,6 +118,7 @@ def _flocking_md(result: ProtocolResult) -> str:
         "ours l1_sum",
         "ours F1@\\|E\\|",
         "ours AUROC",
+        *[f"{x} {c}" for x in result.models[1:] for c in ("l1_sum", "F1@\\|E\\|")],
         "best baseline F1@\\|E\\|",
         "neg_mean_distance F1@\\|E\\|",
         "empty l1_sum",
@@ -141,6 +142,11 @@ def _flocking_md(result: ProtocolResult) -> str:
                 _f(l1, 1),
                 _f(f1k),
                 _f(ours["auroc"]),
+                *[
+                    _f(g[x][c], 1 if c == "l1_sum" else 3)
+                    for x in result.models[1:]
+                    for c in ("l1_sum", "f1_at_k")
+                ],
                 f"{_f(g[bf]['f1_at_k'])} ({bf})",
                 _f(g["neg_mean_distance"]["f1_at_k"]),
                 _f(l1e, 1),

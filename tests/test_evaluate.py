@@ -1,0 +1,106 @@
+"""`swarmgraph evaluate` end to end on a reduced protocol, and the shipped checkpoints."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from identifier import GraphIdentifier, metrics
+from training.config import EvaluateConfig
+from training.evaluate import run
+from training.protocols import flocking_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+FLOCKING = ROOT / "checkpoints" / "flocking.pt"
+FORMATION = ROOT / "checkpoints" / "formation.pt"
+
+
+@pytest.fixture(scope="module")
+def reduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A reduced run of every protocol (few graphs, short windows), written to a temp dir."""
+    out = tmp_path_factory.mktemp("results")
+    figs = tmp_path_factory.mktemp("figs")
+    cfg = EvaluateConfig(
+        graphs=3,
+        n_values=(30,),
+        p_values=(0.2,),
+        samples=2000,
+        iterations=1000,
+        size_n_values=(20, 40),
+        flocking_robots=30,
+        flocking_episodes=1,
+        flocking_steps=60,
+        physical_robots=20,
+        physical_episodes=1,
+        physical_burn_in=20,
+        physical_window=200,
+        out_dir=str(out),
+        figures_dir=str(figs),
+    )
+    run(cfg)
+    return out, figs
+
+
+def _by_method(path: Path) -> dict[str, list[dict[str, str]]]:
+    with path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    out: dict[str, list[dict[str, str]]] = {}
+    for r in rows:
+        out.setdefault(r["method"], []).append(r)
+    return out
+
+
+def _mean(rows: list[dict[str, str]], key: str) -> float:
+    vals = [float(r[key]) for r in rows if r[key] not in ("", "nan")]
+    return float(np.mean(vals))
+
+
+def test_reduced_protocol_writes_everything(reduced: tuple[Path, Path]) -> None:
+    out, figs = reduced
+    for name in ("formation", "flocking", "physical", "size"):
+        assert (out / f"{name}.csv").stat().st_size > 0
+        text = (out / f"{name}.md").read_text()
+        assert "| " in text and "empty" in text
+    for fig in (
+        "formation_mae_vs_n.png",
+        "formation_panels.png",
+        "flocking_mae_vs_density.png",
+        "flocking_panels.png",
+    ):
+        assert (figs / fig).read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("protocol", ["formation", "flocking"])
+def test_identifier_beats_empty_and_fixed_baseline(
+    reduced: tuple[Path, Path], protocol: str
+) -> None:
+    """The ordering the full run shows: ours below both the empty graph and the fixed-α/β
+    paper baseline in l1_sum, and ranking edges better than the fixed baseline."""
+    rows = _by_method(reduced[0] / f"{protocol}.csv")
+    ours, empty, fixed = rows["ours"], rows["empty"], rows["paper_baseline"]
+    assert _mean(ours, "l1_sum") < _mean(empty, "l1_sum")
+    assert _mean(ours, "l1_sum") < _mean(fixed, "l1_sum")
+    assert _mean(ours, "auroc") > _mean(fixed, "auroc") + 0.05
+    assert _mean(ours, "f1_at_k") > _mean(fixed, "f1_at_k")
+
+
+def test_shipped_checkpoints_load() -> None:
+    for path in (FLOCKING, FORMATION):
+        model = GraphIdentifier.from_checkpoint(path)
+        adj = model(torch.randn(1, 6, 12, 2))
+        assert adj.shape == (1, 6, 6)
+
+
+def test_shipped_flocking_checkpoint_f1_on_fresh_episode() -> None:
+    """F1 ≥ 0.9 (threshold 0.1 on truth and prediction, as training.heldout.evaluate)."""
+    model = GraphIdentifier.from_checkpoint(FLOCKING).eval()
+    options = {"desired_distance": 0.7, "comm_radius": 1.2, "spawn_size": 5.0}
+    states, adjs = flocking_episode(options, 30, 150, 10, seed=20_251_213)
+    with torch.no_grad():
+        pred = model(torch.from_numpy(states[::5]).float()).double()
+    f1 = metrics.f1(pred, torch.from_numpy(adjs[::5]), threshold=0.1)
+    assert float(f1.mean()) >= 0.9
