@@ -54,7 +54,8 @@ def nominal_links(nominal_adj: Any) -> NDArray[np.intp]:
         bad = np.argwhere(~np.isclose(adj, adj.T))[0]
         raise ValueError(
             f"nominal_adj must be symmetric, got nominal_adj[{bad[0]}, {bad[1]}] = "
-            f"{adj[bad[0], bad[1]]!r} != nominal_adj[{bad[1]}, {bad[0]}] = {adj[bad[1], bad[0]]!r}"
+            f"{float(adj[bad[0], bad[1]])} != nominal_adj[{bad[1]}, {bad[0]}] = "
+            f"{float(adj[bad[1], bad[0]])}"
         )
     links = np.argwhere(np.triu(adj, 1) > 0)
     if not links.size:
@@ -367,7 +368,12 @@ class Episode:
         check_monitor(cfg)
         self.cfg, self.steps = cfg, cfg.burn_in + cfg.windows * cfg.window
         self.env = envs.FormationEnv(
-            cfg.n_robots, p=cfg.p, max_cycles=self.steps, formation_radius=cfg.formation_radius
+            cfg.n_robots,
+            p=cfg.p,
+            max_cycles=self.steps,
+            formation_radius=cfg.formation_radius,
+            stiffness=cfg.stiffness,
+            damping_gain=cfg.damping_gain,
         )
         self.win = envs.TrajectoryWindow(self.env, length=cfg.window, state_dims=(0, 1, 2, 3))
         self.win.reset(seed=cfg.seed)

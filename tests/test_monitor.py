@@ -1,0 +1,133 @@
+"""LinkMonitor: detects a scheduled outage, stays silent without one, streams alarms to Rerun."""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import numpy as np
+import pytest
+import rerun.chunk as rc
+
+from training.config import MonitorConfig
+from training.monitor import (
+    Episode,
+    LinkMonitor,
+    MonitorResult,
+    NominalLeastSquares,
+    detection_metrics,
+    run_monitor,
+)
+from training.rerun_logger import RerunLogger
+
+# Small, stiff formation: 8 robots, k_p = 5, k_d = 1 (relative coupling error ≈ 0.1 per window).
+CFG = MonitorConfig(
+    n_robots=8, p=0.5, stiffness=5.0, damping_gain=1.0, window=250, windows=10, burn_in=100,
+    collapse_ratio=0.4, confirm_windows=1, seed=3, rerun="none",
+)  # fmt: skip
+LINK = 2  # index of the scheduled link in the nominal edge list
+START = CFG.burn_in + 3 * CFG.window + 100  # inside window 4
+
+
+def _outage() -> list[tuple[int, int, int, int]]:
+    i, j = Episode(CFG).links[LINK]
+    return [(int(j), int(i), START, START + 5 * CFG.window)]  # (j, i): order must not matter
+
+
+@pytest.fixture(scope="module")
+def faulty(tmp_path_factory: pytest.TempPathFactory) -> tuple[MonitorResult, pathlib.Path]:
+    path = tmp_path_factory.mktemp("rrd") / "monitor.rrd"
+    logger = RerunLogger.from_spec(f"save:{path}", run_dir=path.parent, recording_id="t")
+    try:
+        result = run_monitor(CFG, outages=_outage(), logger=logger)
+    finally:
+        logger.close()
+    return result, path
+
+
+@pytest.fixture(scope="module")
+def healthy() -> MonitorResult:
+    return run_monitor(CFG, outages=[])
+
+
+def test_outage_alarmed_within_three_windows_on_the_right_pair(faulty) -> None:
+    result, _ = faulty
+    i, j = (int(v) for v in result.links[LINK])
+    assert result.outages == [(i, j, START, START + 5 * CFG.window)]
+    cover = np.flatnonzero(result.window_ends > START)
+    first = cover[np.flatnonzero(result.active[cover, LINK])[0]]
+    assert first - cover[0] + 1 <= 3
+    others = np.delete(result.active, LINK, axis=1)
+    assert not others.any(), "alarms on links that never failed"
+    m = detection_metrics(result)
+    assert m["recall"] == 1.0 and m["false_alarm_rate"] == 0.0 and m["delay_median"] <= 3
+
+
+def test_no_alarm_without_faults(healthy, faulty) -> None:
+    assert not healthy.active.any()
+    assert detection_metrics(healthy)["false_alarm_links"] == 0.0
+    # Same seed: identical windows until the outage starts.
+    before = healthy.window_ends <= START
+    np.testing.assert_array_equal(healthy.weights[before], faulty[0].weights[before])
+
+
+def test_alarms_symmetric_pairs_and_clearing() -> None:
+    nominal = np.zeros((4, 4))
+    nominal[0, 1] = nominal[1, 0] = nominal[2, 3] = nominal[3, 2] = 1.0
+    stream = iter([1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 1.0])  # weight of link (2, 3)
+
+    def identify(_: np.ndarray) -> np.ndarray:
+        adj = nominal.copy()
+        adj[3, 2] = adj[2, 3] = next(stream)
+        return adj
+
+    mon = LinkMonitor(nominal, identify=identify, collapse_ratio=0.5, baseline_windows=3)
+    out = [mon.update(np.zeros((4, 2, 2))) for _ in range(7)]
+    assert all(a.calibrating and not a.active for a in out[:3])
+    assert out[3].active == () and out[4].raised == ((2, 3),) and out[4].active == ((2, 3),)
+    assert out[5].raised == () and out[5].active == ((2, 3),)
+    assert out[6].cleared == ((2, 3),) and out[6].active == ()
+
+
+@pytest.mark.parametrize("ratio", [0.0, 1.0, -0.2, 1.5])
+def test_bad_collapse_ratio(ratio: float) -> None:
+    with pytest.raises(ValueError, match=rf"collapse_ratio.*{ratio}"):
+        LinkMonitor(np.ones((3, 3)) - np.eye(3), identify=lambda x: x, collapse_ratio=ratio)
+
+
+def test_asymmetric_nominal_graph() -> None:
+    adj = np.ones((3, 3)) - np.eye(3)
+    adj[0, 2] = 0.25
+    with pytest.raises(ValueError, match=r"symmetric.*\[0, 2\] = 0\.25"):
+        LinkMonitor(adj, identify=lambda x: x)
+    with pytest.raises(ValueError, match="symmetric"):
+        NominalLeastSquares(adj, 0.04)
+
+
+def test_bad_config() -> None:
+    with pytest.raises(ValueError, match="windows"):
+        Episode(dataclasses.replace(CFG, windows=5))
+
+
+def test_recording_holds_alarm_edges_at_the_alarm_window(faulty) -> None:
+    result, path = faulty
+    fired = int(np.flatnonzero(result.active[:, LINK])[0])
+    step = int(result.window_ends[fired])
+    reader = rc.RrdReader(str(path))
+    rows: dict[int, list] = {}
+    for chunk in reader.stream(store=reader.recordings()[0]):
+        if chunk.entity_path != "/world/edges/alarms" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        col = next(n for n in batch.schema.names if n.endswith("LineStrips2D:strips"))
+        for s, strips in zip(
+            batch.column("step").to_pylist(), batch.column(col).to_pylist(), strict=True
+        ):
+            rows[s] = strips or []
+    assert set(rows) == set(result.window_ends.tolist())
+    assert all(rows[int(t)] == [] for t in result.window_ends[:fired])
+    assert len(rows[step]) == 1  # the one alarmed link, drawn between its two robots
+    i, j = result.links[LINK]
+    seg = np.asarray(rows[step][0])
+    assert seg.shape == (2, 2) and not np.allclose(seg[0], seg[1])
+    assert (i, j) in {(int(a), int(b)) for a, b in result.links}
