@@ -41,6 +41,10 @@ def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
         return _other_value(inner[0], fallback if default is None else default)
     if origin is tuple:
         elem = args[0]
+        if typing.get_origin(elem) is typing.Literal:
+            choices = typing.get_args(elem)
+            values = tuple(choices[::-1][: max(len(choices) - 1, 1)])
+            return [str(v) for v in values], values
         n = max(len(default), 2) if args[-1] is Ellipsis else len(args)
         values = tuple(
             elem(3 + i) if elem is int else f"value-{i}" if elem is str else 0.125 * (i + 1)

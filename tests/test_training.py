@@ -181,3 +181,24 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     cfg = tiny_config(tmp_path, resume=str(tmp_path / "empty"))
     with pytest.raises(FileNotFoundError, match=re.escape("no checkpoint.pt")):
         train_online(cfg)
+
+
+def test_each_episode_is_a_fresh_draw(tmp_path: Path) -> None:
+    """Episode e uses draw_episode(episode_rng(seed, e)): robot counts follow that sequence."""
+    cfg = tiny_config(
+        tmp_path,
+        steps=100,
+        eval_every=0,
+        checkpoint_every=0,
+        rerun="none",
+        episodes=EpisodeConfig(n_robots=(4, 5, 6, 7), max_cycles=12),
+    )
+    rows = _rows(train_online(cfg).run_dir, "train")
+    per_episode = cfg.episodes.max_cycles - cfg.window + 2  # updates once the window is full
+    seen = [int(r["n_robots"]) for r in rows[::per_episode]]
+    expected = [
+        draw_episode(cfg.env, cfg.episodes, episode_rng(cfg.seed, e)).n_robots
+        for e in range(len(seen))
+    ]
+    assert seen == expected
+    assert len(set(seen)) > 1
