@@ -141,7 +141,9 @@ class _Loop:
         started, started_step = time.perf_counter(), progress.step
         env, env_n = None, -1
         while self.progress.step < cfg.steps:
-            episode = draw_episode(cfg.env, cfg.episodes, episode_rng(cfg.seed, self.progress.episode))
+            episode = draw_episode(
+                cfg.env, cfg.episodes, episode_rng(cfg.seed, self.progress.episode)
+            )
             if episode.n_robots != env_n:  # possible_agents is fixed per instance
                 if env is not None:
                     env.close()
