@@ -24,6 +24,7 @@ import torch
 from training.config import MonitorConfig
 from training.monitor import (
     Episode,
+    Identify,
     LinkMonitor,
     MonitorResult,
     NominalLeastSquares,
@@ -39,7 +40,9 @@ BASELINES = ("population", "link")
 def rollout(cfg: MonitorConfig, checkpoint: str | None) -> dict[str, MonitorResult]:
     """One episode; the raw weights of every identifier per window (thresholds applied later)."""
     ep = Episode(cfg)
-    idents = {"least-squares": NominalLeastSquares(ep.nominal, ep.env.dt, ridge=cfg.ridge)}
+    idents: dict[str, Identify] = {
+        "least-squares": NominalLeastSquares(ep.nominal, ep.env.dt, ridge=cfg.ridge)
+    }
     if checkpoint is not None:
         idents["learned"] = learned_identifier(checkpoint)
     i, j = ep.links.T

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -131,3 +133,13 @@ def test_recording_holds_alarm_edges_at_the_alarm_window(faulty) -> None:
     seg = np.asarray(rows[step][0])
     assert seg.shape == (2, 2) and not np.allclose(seg[0], seg[1])
     assert (i, j) in {(int(a), int(b)) for a, b in result.links}
+
+
+def test_example_prints_the_alarm(tmp_path: pathlib.Path) -> None:
+    rrd = tmp_path / "example.rrd"
+    proc = subprocess.run(
+        [sys.executable, "examples/monitor_links.py", "--windows", "7", "--rrd", str(rrd)],
+        cwd=pathlib.Path(__file__).resolve().parents[1], capture_output=True, text=True,
+        timeout=120, check=True,
+    )  # fmt: skip
+    assert "window  5 (step 1250): raised [(0, 1)]" in proc.stdout and rrd.stat().st_size > 0

@@ -26,6 +26,7 @@ from .config import MonitorConfig
 __all__ = [
     "Alarms",
     "Episode",
+    "Identify",
     "LinkMonitor",
     "MonitorResult",
     "NominalLeastSquares",
