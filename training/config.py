@@ -316,8 +316,9 @@ class MonitorConfig:
     """Fraction of the nominal links given one scheduled outage (0: a fault-free run)."""
     outage_windows: int = 5
     """Duration of every outage, in windows."""
-    window: int = 500
-    """Window length d, env steps (non-overlapping windows; 500 × 0.04 s = 20 s)."""
+    window: int = 1000
+    """Window length d, env steps (non-overlapping windows; 1000 × 0.04 s = 40 s, the shortest
+    benchmarked length meeting the detection targets, benchmarks/results/link_faults.md)."""
     windows: int = 12
     """Monitored windows after the burn-in (the first ``baseline_windows`` calibrate)."""
     burn_in: int = 200
@@ -329,7 +330,7 @@ class MonitorConfig:
     """The learned identifier's checkpoint (identifier = learned only)."""
     ridge: float = 1e-6
     """Least squares: Tikhonov weight relative to the normal matrix's mean diagonal."""
-    collapse_ratio: float = 0.5
+    collapse_ratio: float = 0.3
     """A link is low in a window when its weight < collapse_ratio × its baseline; in (0, 1)."""
     confirm_windows: int = 1
     """Consecutive low (high) windows that raise (clear) an alarm."""
