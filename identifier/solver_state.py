@@ -117,10 +117,24 @@ def run_loop(
             warnings.warn(
                 f"torch.compile of the solver failed ({exc!r}); using eager mode", stacklevel=3
             )
+    all_active = bool(st.active.all())
     for _ in range(iterations):
-        if not bool(st.active.any()):
-            break
-        st = K.update(st, degree(st.omega), alpha, lip, tol2, None, True)
+        if not all_active:
+            if not bool(st.active.any()):
+                break
+            st = K.update(st, degree(st.omega), alpha, lip, tol2, None, True)
+            continue
+        # Fast path while no item has stopped: the masked update without its 6 torch.where.
+        deg = degree(st.omega)
+        lam_new, tau_new, omega_new = K.dual_step(st.omega, st.lam, st.tau, deg, alpha, lip)
+        d = lam_new - st.lam
+        small = (d * d).sum(-1, keepdim=True) < tol2 * (st.lam * st.lam).sum(-1, keepdim=True)
+        if bool(small.any()):  # someone converges now: take the general (identical) update
+            st = K.update(st, deg, alpha, lip, tol2, None, True)
+            all_active = False
+            continue
+        st = K.Loop(omega_new, st.omega, lam_new, st.lam, tau_new, st.active, st.iters + 1,
+                    st.converged)  # fmt: skip
     return st
 
 
