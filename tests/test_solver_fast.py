@@ -170,3 +170,12 @@ def test_model_knn_option_close_to_full_and_trains() -> None:
     assert torch.linalg.norm(a_knn - a_full) <= 0.05 * torch.linalg.norm(a_full)
     knn(states.double()).sum().backward()
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in knn.encoder.parameters())
+
+
+def test_knn_block_path_matches_eager(dynamo_only: None) -> None:
+    x = torch.rand(60, 2, generator=torch.Generator().manual_seed(9), dtype=torch.float64)
+    ref = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7)
+    out = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7, compiled=True)
+    assert torch.equal(out.edge_index, ref.edge_index)
+    assert torch.allclose(out.weight, ref.weight, rtol=1e-12, atol=1e-14)
+    assert torch.equal(out.state.iterations, ref.state.iterations)
