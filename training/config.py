@@ -243,7 +243,10 @@ class EvaluateConfig:
     """Identifier to evaluate on every selected protocol; None: the shipped one per protocol
     (checkpoints/formation.pt for formation and physical, checkpoints/formation_small.pt
     (trained on n ≤ 20) for size, checkpoints/flocking.pt for flocking)."""
-    compare: tuple[str, ...] = ("checkpoints/formation_paper.pt",)
+    compare: tuple[str, ...] = (
+        "checkpoints/formation_paper.pt",
+        "checkpoints/formation_small.pt",
+    )
     """Further checkpoints reported side by side on formation and physical (missing
     files are skipped), e.g. the paper-configuration model."""
     flocking_compare: tuple[str, ...] = ("checkpoints/flocking_offline.pt",)

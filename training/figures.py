@@ -12,7 +12,13 @@ from .report import cells
 if TYPE_CHECKING:
     from .evaluate import ProtocolResult
 
-CURVES = ("paper_baseline", "kalofolias", "partial_correlation", "neg_mean_distance", "empty")
+CURVES = (
+    "paper_baseline",
+    "kalofolias",
+    "partial_correlation_centred",
+    "neg_mean_distance",
+    "empty",
+)
 """Baselines drawn in the line plots next to the learned methods."""
 
 
@@ -66,7 +72,9 @@ def panels(result: ProtocolResult, path: Path, threshold: float) -> None:
     """Ŵ, W, Ŵ − W and the thresholded Ŵ for one example window (paper Figs. 4–6)."""
     plt = _plt()
     names = [
-        m for m in (*result.models, "paper_baseline", "partial_correlation") if m in result.examples
+        m
+        for m in (*result.models, "paper_baseline", "partial_correlation_centred")
+        if m in result.examples
     ]
     if not names:
         return

@@ -61,6 +61,9 @@ class GaussianTrainConfig:
     """Samples d per graph (the protocol tests at 10000)."""
     sigma: float = 0.1
     """Isotropic variance added to L⁺."""
+    paper_train_iterations: int = 1
+    """Paper recipe: solver iterations per update (1: the authors' depth-1 warm start; more:
+    that many iterations from a cold start, the last 20 with gradient)."""
     lr: float = 3e-3
     """Adam learning rate (paper recipe: 1e-3)."""
     grad_clip: float = 10.0
@@ -86,7 +89,14 @@ def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 7]))
     paper = cfg.recipe == "paper"
     final_cfg = IdentifierConfig.paper_formation() if paper else cfg.identifier
-    train_cfg = dataclasses.replace(final_cfg, solver_iterations=1) if paper else final_cfg
+    k = cfg.paper_train_iterations
+    grad = None if k == 1 else 20
+    train_cfg = (
+        dataclasses.replace(final_cfg, solver_iterations=k, grad_iterations=grad)
+        if paper
+        else final_cfg
+    )
+    warm = paper and k == 1
     with torch.random.fork_rng():  # nn.Linear init draws from the global generator
         torch.manual_seed(int(model_generator(cfg.seed).initial_seed()))
         model = GraphIdentifier(train_cfg)
@@ -102,7 +112,7 @@ def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
             ps = rng.uniform(*cfg.p_range, size=cfg.batch_size).tolist()
             states, target = _batch(rng, n, ps, cfg.samples, cfg.sigma)
         out = train_step(model, opt, states, target, solver_state=state, grad_clip=cfg.grad_clip)
-        state = out.solver_state if paper else None
+        state = out.solver_state if warm else None
         if step % 50 == 0 or step == cfg.steps - 1:
             el = time.perf_counter() - start
             print(
@@ -112,7 +122,9 @@ def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
             )
     final = GraphIdentifier(final_cfg)
     final.load_state_dict(model.state_dict())
-    save_checkpoint(cfg.out, final, recipe=cfg.recipe, steps=cfg.steps, samples=cfg.samples)
+    save_checkpoint(
+        cfg.out, final, recipe=cfg.recipe, steps=cfg.steps, samples=cfg.samples, train_iterations=k
+    )
     return final
 
 

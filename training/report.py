@@ -45,7 +45,7 @@ def formation_target(group: dict[str, dict[str, Any]], models: list[str]) -> str
         misses.append("l1 ≥ empty")
     elif int(ours["n"]) >= 30 and l1 > 0.25 * l1e:
         misses.append(f"l1 = {l1 / l1e:.2f}×empty > 0.25")
-    for metric, label in (("auroc", "AUROC"), ("f1_at_k", "F1@|E|")):
+    for metric, label in (("auroc", "AUROC"), ("f1_at_k", "F1@\\|E\\|")):
         b = best_baseline(group, models, metric)
         if float(ours[metric]) < float(group[b][metric]) - 1e-9:
             misses.append(f"{label} < {b}")
@@ -130,7 +130,7 @@ def _flocking_md(result: ProtocolResult) -> str:
         bf = best_baseline(g, result.models, "f1_at_k")
         f1k, l1 = float(ours["f1_at_k"]), float(ours["l1_sum"])
         l1e = float(empty["l1_sum"])
-        misses = [] if f1k >= 0.97 else ["F1@|E| < 0.97"]
+        misses = [] if f1k >= 0.97 else ["F1@\\|E\\| < 0.97"]
         if l1 > 0.2 * l1e:
             misses.append(f"l1 = {l1 / l1e:.2f}×empty > 0.2")
         lines.append(
