@@ -20,6 +20,7 @@ def _run(*args: str) -> str:
 
 def test_every_example_is_tested() -> None:
     tested = {"identify_in_rl_loop.py", "live_rerun.py"}
+    tested |= {"monitor_links.py"}  # run by tests/test_monitor.py
     assert {p.name for p in (ROOT / "examples").glob("*.py")} == tested
 
 

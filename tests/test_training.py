@@ -17,8 +17,8 @@ import envs
 from identifier import GraphIdentifier, IdentifierConfig
 from training.checkpointing import load_training_state
 from training.config import EpisodeConfig, EvalConfig, OnlineConfig
-from training.heldout import draw_episode
-from training.online import build_model, train_online
+from training.heldout import draw_episode, draw_team
+from training.online import build_model, parameter_average, train_online
 from training.rerun_logger import rerun_executable
 from training.runtime import episode_rng
 
@@ -95,8 +95,11 @@ def _column(batch, suffix: str) -> list:
 def test_recording_holds_every_entity_and_the_model_output(tmp_path: Path) -> None:
     """The edges logged at step S are the model's output at step S (θ after S−1 updates)."""
     steps = 5
-    before = train_online(tiny_config(tmp_path / "a", steps=steps - 1, rerun="none"))
-    after = train_online(tiny_config(tmp_path / "b", steps=steps))
+    # A constant learning rate, so θ after S−1 updates is the same in a run of S−1 and of S.
+    before = train_online(
+        tiny_config(tmp_path / "a", steps=steps - 1, rerun="none", lr_final_fraction=1.0)
+    )
+    after = train_online(tiny_config(tmp_path / "b", steps=steps, lr_final_fraction=1.0))
     chunks = _chunks(after.recording)
     assert ENTITIES <= set(chunks)
     for name in SCALARS:
@@ -107,18 +110,21 @@ def test_recording_holds_every_entity_and_the_model_output(tmp_path: Path) -> No
     cfg = tiny_config(tmp_path)
     model = build_model(cfg, torch.device("cpu"))
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    _, solver_state, _ = load_training_state(before.run_dir, model, optimizer)
-    episode = draw_episode(cfg.env, cfg.episodes, episode_rng(cfg.seed, 0))
-    env = envs.FlockingEnv(episode.n_robots, max_cycles=cfg.episodes.max_cycles)
-    win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
-    win.reset(seed=episode.seed, options=episode.options)
-    policy = envs.FlockingPolicy()
-    for _ in range(steps + cfg.window - 1):
-        win.step(policy(env))
-    states, _ = win.window()
-    with torch.no_grad():
-        out = model.identify(torch.from_numpy(states).float()[None], state=solver_state)
-    adj = out.adj[0].numpy()
+    average = parameter_average(model)
+    _, solver_state, _ = load_training_state(before.run_dir, model, optimizer, average)
+    team = draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, 0), cfg.envs_per_update)
+    windows = []
+    for episode in team:
+        env = envs.FlockingEnv(episode.n_robots, max_cycles=cfg.episodes.max_cycles)
+        win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
+        win.reset(seed=episode.seed, options=episode.options)
+        policy = envs.FlockingPolicy()
+        for _ in range(steps + cfg.window - 2):  # the reset state is the window's first
+            win.step(policy(env))
+        windows.append(win.window()[0])
+    # With grad enabled, as in the training step (the last grad_iterations always run).
+    out = model.identify(torch.from_numpy(np.stack(windows)).float(), state=solver_state)
+    adj = out.adj[0].detach().numpy()
     thr = cfg.evaluation.threshold
     expected = {
         (f"robot_{i}", f"robot_{j}")
@@ -133,6 +139,12 @@ def test_recording_holds_every_entity_and_the_model_output(tmp_path: Path) -> No
         ):
             logged[step] = {tuple(sorted((e["first"], e["second"]))) for e in edges or []}
     assert logged[steps] == {tuple(sorted(e)) for e in expected}
+    tensors = {}
+    for batch in chunks["/adjacency/identified"]:
+        for step, (t,) in zip(_column(batch, "step"), _column(batch, "Tensor:data"), strict=True):
+            tensors[step] = np.array(t["buffer"], dtype=np.float64).reshape(t["shape"])
+    np.testing.assert_allclose(tensors[steps], adj, atol=1e-6)
+    assert not np.allclose(tensors[steps - 1], adj, atol=1e-6)  # the step is pinned exactly
 
 
 def test_rrd_verify_passes(tmp_path: Path) -> None:

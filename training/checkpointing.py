@@ -48,12 +48,20 @@ def save_training_state(
     *,
     config: dict,
     solver_state: SolverState | None,
+    average: GraphIdentifier | None = None,
 ) -> Path:
-    """Write ``run_dir/checkpoint.pt`` atomically and return its path."""
+    """Write ``run_dir/checkpoint.pt`` atomically and return its path.
+
+    With ``average`` (a parameter average of ``model``), the checkpoint's model entry, the
+    one `GraphIdentifier.from_checkpoint` loads, is the average; the raw training weights
+    are kept beside it for resuming.
+    """
     path = run_dir / CHECKPOINT_NAME
+    extra = {} if average is None else {"train_model": model.state_dict()}
     save_checkpoint(
         path,
-        model,
+        model if average is None else average,
+        **extra,
         run_config=config,
         optimizer=optimizer.state_dict(),
         progress=dataclasses.asdict(progress),
@@ -63,9 +71,12 @@ def save_training_state(
 
 
 def load_training_state(
-    run_dir: Path, model: GraphIdentifier, optimizer: torch.optim.Optimizer
+    run_dir: Path,
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    average: GraphIdentifier | None = None,
 ) -> tuple[Progress, SolverState | None, dict]:
-    """Restore model and optimiser in place from ``run_dir/checkpoint.pt``.
+    """Restore model, optimiser (and parameter average) in place from ``run_dir/checkpoint.pt``.
 
     Returns:
         the progress counters, the solver warm start and the run's saved config dict.
@@ -81,7 +92,13 @@ def load_training_state(
     for key in ("run_config", "optimizer", "progress"):
         if key not in data:
             raise ValueError(f"{str(path)!r} is a model checkpoint without training state ({key})")
-    model.load_state_dict(data["model"])
+    if average is not None:
+        if "train_model" not in data:
+            raise ValueError(f"{str(path)!r} holds no parameter average to resume")
+        model.load_state_dict(data["train_model"])
+        average.load_state_dict(data["model"])
+    else:
+        model.load_state_dict(data["model"])
     optimizer.load_state_dict(data["optimizer"])
     raw = data.get("solver_state")
     state = SolverState(**raw) if raw is not None else None

@@ -67,6 +67,9 @@ class OnlineConfig:
     """The one seed every generator of the run is derived from."""
     window: int = 10
     """Window length d, env steps (paper: 10)."""
+    envs_per_update: int = 4
+    """Envs run side by side (one robot count, independent seeds and options); each update
+    is one batch of their current windows."""
     target: Target = "mean"
     """Target graph over the window (paper: the mean)."""
     lr: float = 3e-3
@@ -75,6 +78,9 @@ class OnlineConfig:
     """Cosine-decay the learning rate to this fraction of ``lr`` by the last update (1: none)."""
     grad_clip: float = 10.0
     """Global gradient-norm clip (0 disables)."""
+    ema_decay: float = 0.99
+    """Exponential moving average of the parameters (0 disables): evaluated, shipped in the
+    checkpoint and streamed, since single-window online updates oscillate between episodes."""
     eval_every: int = 200
     """Held-out evaluation period, in updates (0 disables periodic evaluation)."""
     checkpoint_every: int = 200

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,18 @@ def draw_episode(env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator
     else:
         options = {"p": float(rng.uniform(*cfg.edge_probability))}
     return Episode(n_robots=n, seed=seed, options=options)
+
+
+def draw_team(
+    env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator, count: int
+) -> list[Episode]:
+    """``count`` episodes run side by side: one robot count, independent seeds and options.
+
+    With ``count = 1`` this is exactly `draw_episode`.
+    """
+    first = draw_episode(env_name, cfg, rng)
+    rest = [draw_episode(env_name, cfg, rng) for _ in range(count - 1)]
+    return [first, *(dataclasses.replace(e, n_robots=first.n_robots) for e in rest)]
 
 
 def make_env(env_name: EnvName, n_robots: int, max_cycles: int):  # -> (env, policy)

@@ -9,11 +9,13 @@ progress up to the checkpoint and continues exactly as an uninterrupted run woul
 
 from __future__ import annotations
 
+import copy
 import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -22,7 +24,7 @@ from identifier import GraphIdentifier, SolverState, metrics
 
 from .checkpointing import Progress, load_training_state, save_training_state
 from .config import OnlineConfig, from_dict, to_dict
-from .heldout import WindowBatch, build_heldout, draw_episode, evaluate, make_env
+from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
 from .metrics_log import MetricsLog
 from .runtime import (
     atomic_write,
@@ -52,6 +54,21 @@ def build_model(cfg: OnlineConfig, device: torch.device) -> GraphIdentifier:
         torch.manual_seed(int(model_generator(cfg.seed).initial_seed()))
         model = GraphIdentifier(cfg.identifier)
     return model.to(device)
+
+
+def parameter_average(model: GraphIdentifier) -> GraphIdentifier:
+    """A frozen copy of ``model`` to hold the exponential moving average of its parameters."""
+    average = copy.deepcopy(model)
+    for p in average.parameters():
+        p.requires_grad_(False)
+    return average
+
+
+@torch.no_grad()
+def update_average(average: GraphIdentifier, model: GraphIdentifier, decay: float) -> None:
+    """``average ← decay·average + (1 − decay)·model``, parameter by parameter."""
+    for pa, p in zip(average.parameters(), model.parameters(), strict=True):
+        pa.lerp_(p, 1.0 - decay)
 
 
 def _open_logger(cfg: OnlineConfig, run_dir: Path, start_step: int):
@@ -92,9 +109,10 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
 
     model = build_model(cfg, device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    average = parameter_average(model) if cfg.ema_decay > 0 else None
     progress, solver_state = Progress(), None
     if cfg.resume is not None:
-        progress, solver_state, _ = load_training_state(run_dir, model, optimizer)
+        progress, solver_state, _ = load_training_state(run_dir, model, optimizer, average)
     log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
     heldout = build_heldout(
         cfg.env,
@@ -108,6 +126,7 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     logger = logger if logger is not None else _open_logger(cfg, run_dir, progress.step)
     logger.log_config(to_dict(cfg))
     loop = _Loop(cfg, model, optimizer, device, heldout, logger, log, run_dir)
+    loop.average = average
     try:
         loop.run(progress, solver_state)
     finally:
@@ -133,38 +152,42 @@ class _Loop:
         self.progress = Progress()
         self.last_eval: dict[str, float] = {}
         self.solver_state: SolverState | None = None
+        self.average: GraphIdentifier | None = None
 
     def run(self, progress: Progress, solver_state: SolverState | None) -> None:
         cfg = self.cfg
         self.progress = progress
         bar = tqdm(total=cfg.steps, initial=progress.step, disable=not cfg.progress, unit="upd")
         started, started_step = time.perf_counter(), progress.step
-        env, env_n = None, -1
+        team: list = []  # (env, policy) pairs, rebuilt when the robot count changes
         while self.progress.step < cfg.steps:
-            episode = draw_episode(
-                cfg.env, cfg.episodes, episode_rng(cfg.seed, self.progress.episode)
-            )
-            if episode.n_robots != env_n:  # possible_agents is fixed per instance
-                if env is not None:
+            rng = episode_rng(cfg.seed, self.progress.episode)
+            episodes = draw_team(cfg.env, cfg.episodes, rng, cfg.envs_per_update)
+            n = episodes[0].n_robots
+            if not team or team[0][0].n_robots != n:  # possible_agents is fixed per instance
+                for env, _ in team:
                     env.close()
-                env, policy = make_env(cfg.env, episode.n_robots, cfg.episodes.max_cycles)
-                env_n = episode.n_robots
-            win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
-            win.reset(seed=episode.seed, options=episode.options)
+                team = [make_env(cfg.env, n, cfg.episodes.max_cycles) for _ in episodes]
+            wins = []
+            for (env, _), episode in zip(team, episodes, strict=True):
+                win = envs.TrajectoryWindow(env, length=cfg.window, target=cfg.target)
+                win.reset(seed=episode.seed, options=episode.options)
+                wins.append(win)
             skip = self.progress.episode_step  # > 0 only right after a resume
             t = 0
-            while win.agents and self.progress.step < cfg.steps:
-                win.step(policy(env))
+            while wins[0].agents and self.progress.step < cfg.steps:
+                for (env, policy), win in zip(team, wins, strict=True):
+                    win.step(policy(env))
                 t += 1
-                if not win.ready or t <= skip:
+                if not wins[0].ready or t <= skip:
                     continue
-                solver_state = self._update(env, win, t, solver_state, bar, started, started_step)
+                solver_state = self._update(team, wins, t, solver_state, bar, started, started_step)
                 self.solver_state = solver_state
-            if not win.agents:  # the episode ended: the next one starts cold
+            if not wins[0].agents:  # the episode ended: the next one starts cold
                 self.progress = Progress(self.progress.step, self.progress.episode + 1, 0)
                 solver_state = self.solver_state = None
         bar.close()
-        if env is not None:
+        for env, _ in team:
             env.close()
         if not self.last_eval or self.last_eval.get("step") != self.progress.step:
             self._evaluate()
@@ -175,15 +198,19 @@ class _Loop:
             self.progress,
             config=to_dict(cfg),
             solver_state=self.solver_state,
+            average=self.average,
         )
 
-    def _update(self, env, win, t, solver_state, bar, started, started_step):
+    def _update(self, team, wins, t, solver_state, bar, started, started_step):
         cfg = self.cfg
         for group in self.optimizer.param_groups:
             group["lr"] = cfg.lr_at(self.progress.step)
-        states_np, target_np = win.window()
-        states = torch.from_numpy(states_np).to(self.device, torch.float32)[None]
-        target = torch.from_numpy(target_np).to(self.device, torch.float32)[None]
+        windows = [win.window() for win in wins]
+        states_np = np.stack([w[0] for w in windows])
+        target_np = np.stack([w[1] for w in windows])
+        states = torch.from_numpy(states_np).to(self.device, torch.float32)
+        target = torch.from_numpy(target_np).to(self.device, torch.float32)
+        env = team[0][0]
         out = train_step(
             self.model,
             self.optimizer,
@@ -192,17 +219,19 @@ class _Loop:
             solver_state=solver_state,
             grad_clip=cfg.grad_clip,
         )
+        if self.average is not None:
+            update_average(self.average, self.model, cfg.ema_decay)
         step = self.progress.step + 1
         self.progress = Progress(step, self.progress.episode, t)
         thr = cfg.evaluation.threshold
-        f1 = float(metrics.f1(out.adj_hat, target, threshold=thr)[0])
+        f1 = float(metrics.f1(out.adj_hat, target, threshold=thr).mean())
         rate = (step - started_step) / max(time.perf_counter() - started, 1e-9)
         row = {
             "loss": out.loss,
             "f1": f1,
-            "mae": float(metrics.mae(out.adj_hat, target)[0]),
-            "alpha": float(out.alpha[0]),
-            "beta": float(out.beta[0]),
+            "mae": float(metrics.mae(out.adj_hat, target).mean()),
+            "alpha": float(out.alpha.mean()),
+            "beta": float(out.beta.mean()),
             "solver_iterations": float(out.iterations.float().mean()),
             "n_robots": float(env.n_robots),
         }
@@ -213,7 +242,7 @@ class _Loop:
                 step=step,
                 sim_time=env.sim_time,
                 positions=env.joint_state()[:, :2],
-                true_adj=target_np,
+                true_adj=target_np[0],
                 pred_adj=out.adj_hat[0].double().cpu().numpy(),
             )
         bar.update(1)
@@ -228,11 +257,13 @@ class _Loop:
                 self.progress,
                 config=to_dict(cfg),
                 solver_state=out.solver_state,
+                average=self.average,
             )
         return out.solver_state
 
     def _evaluate(self) -> None:
-        values = evaluate(self.model, self.heldout, threshold=self.cfg.evaluation.threshold)
+        model = self.average if self.average is not None else self.model
+        values = evaluate(model, self.heldout, threshold=self.cfg.evaluation.threshold)
         step = self.progress.step
         self.log.write(step, "eval", values)
         self.logger.log_scalars(step, values, group="eval")

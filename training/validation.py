@@ -31,9 +31,11 @@ def check_online(cfg: OnlineConfig) -> None:
     """
     _need(cfg.steps >= 1, "steps", cfg.steps, "an int >= 1")
     _need(cfg.window >= 1, "window", cfg.window, "an int >= 1")
+    _need(cfg.envs_per_update >= 1, "envs_per_update", cfg.envs_per_update, "an int >= 1")
     _need(math.isfinite(cfg.lr) and cfg.lr > 0, "lr", cfg.lr, "a finite float > 0")
     _need(0 < cfg.lr_final_fraction <= 1, "lr_final_fraction", cfg.lr_final_fraction, "in (0, 1]")
     _need(cfg.grad_clip >= 0, "grad_clip", cfg.grad_clip, ">= 0 (0 disables)")
+    _need(0 <= cfg.ema_decay < 1, "ema_decay", cfg.ema_decay, "in [0, 1) (0 disables)")
     for name in ("eval_every", "checkpoint_every"):
         _need(getattr(cfg, name) >= 0, name, getattr(cfg, name), "an int >= 0 (0 disables)")
     _need(cfg.log_every >= 1, "log_every", cfg.log_every, "an int >= 1")
