@@ -1,0 +1,178 @@
+"""Online and offline training throughput, with where the time of an online update goes.
+
+    .venv/bin/python benchmarks/training_throughput.py [--steps 300] [--out PATH]
+
+Online: the default `swarmgraph train` configuration (flocking, 4 envs per update,
+n ∈ {10, 20, 30}) for ``--steps`` updates, no Rerun sink, with wall time attributed to the env
+(policy + step + window), the encoder forward, the solver (forward), the backward pass, the
+optimiser (Adam + parameter average) and the rest (metrics, logging). The baseline measured
+in the same run is the env alone: the same team of envs stepped with no identifier.
+
+Offline: `swarmgraph train-offline` on a freshly recorded flocking dataset, windows/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import tempfile
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import torch
+
+import envs
+import identifier.model
+from identifier.encoder import TrajectoryEncoder
+from training.config import EpisodeConfig, OfflineConfig, OnlineConfig, RecordConfig
+from training.heldout import draw_team, make_env
+from training.offline import train_offline
+from training.online import train_online
+from training.record import record
+from training.runtime import episode_rng
+
+RESULTS = Path(__file__).resolve().parent / "results" / "training_throughput.md"
+
+
+@contextmanager
+def _timed(totals: dict[str, float], patches: list[tuple[Any, str, str]]) -> Iterator[None]:
+    """Wrap ``owner.attr`` so its wall time accumulates into ``totals[label]``."""
+    saved = []
+    for owner, attr, label in patches:
+        original = getattr(owner, attr)
+        saved.append((owner, attr, original))
+
+        def wrapper(*a: Any, _f: Callable = original, _l: str = label, **k: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                totals[_l] += time.perf_counter() - t0
+
+        setattr(owner, attr, wrapper)
+    try:
+        yield
+    finally:
+        for owner, attr, original in saved:
+            setattr(owner, attr, original)
+
+
+def online(steps: int, tmp: Path) -> dict[str, float]:
+    """Updates/s of the default online run and the fraction of time per stage."""
+    cfg = dataclasses.replace(
+        OnlineConfig(), steps=steps, rerun="none", progress=False, run_root=str(tmp), name="b"
+    )
+    cfg = dataclasses.replace(cfg, eval_every=0, checkpoint_every=0)
+    totals: dict[str, float] = defaultdict(float)
+    patches = [
+        (envs.TrajectoryWindow, "step", "env"),
+        (envs.TrajectoryWindow, "window", "env"),
+        (envs.FlockingPolicy, "__call__", "env"),
+        (TrajectoryEncoder, "forward", "encoder forward"),
+        (identifier.model, "solve_graph", "solver forward"),
+        (torch.Tensor, "backward", "backward"),
+        (torch.optim.Adam, "step", "optimiser"),
+        (__import__("training.online", fromlist=["_Loop"])._Loop, "run", "loop"),
+        (__import__("training.online", fromlist=["evaluate"]), "evaluate", "final eval"),
+    ]
+    with _timed(totals, patches):
+        train_online(cfg)
+    loop = totals.pop("loop") - totals.pop("final eval")
+    totals["rest"] = loop - sum(totals.values())
+    out = {"updates_per_s": steps / loop, "loop_s": loop}
+    out.update({f"frac {k}": v / loop for k, v in totals.items()})
+    return out
+
+
+def env_only(steps: int) -> float:
+    """Env steps/s of the same team of envs with no identifier: the in-run baseline."""
+    cfg = OnlineConfig()
+    done, t0 = 0, time.perf_counter()
+    episode = 0
+    while done < steps:
+        team = draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, episode), cfg.envs_per_update)
+        pairs = [make_env(cfg.env, e.n_robots, cfg.episodes.max_cycles) for e in team]
+        wins = []
+        for (env, _), e in zip(pairs, team, strict=True):
+            win = envs.TrajectoryWindow(env, length=cfg.window)
+            win.reset(seed=e.seed, options=e.options)
+            wins.append(win)
+        while wins[0].agents and done < steps:
+            for (env, policy), win in zip(pairs, wins, strict=True):
+                win.step(policy(env))
+                if win.ready:
+                    win.window()
+            done += 1
+        episode += 1
+    return steps / (time.perf_counter() - t0)
+
+
+def offline(tmp: Path, steps: int) -> float:
+    """Windows/s of `train-offline` on a small recorded flocking dataset (batch 16)."""
+    data = record(
+        RecordConfig(
+            source="flocking",
+            n_episodes=4,
+            windows_per_episode=32,
+            out=str(tmp / "ds"),
+            progress=False,
+            episodes=EpisodeConfig(n_robots=(20,)),
+        )
+    )
+    cfg = OfflineConfig(
+        datasets=(str(data),),
+        steps=steps,
+        batch_size=16,
+        eval_every=0,
+        checkpoint_every=0,
+        run_root=str(tmp),
+        name="off",
+        progress=False,
+    )
+    return train_offline(cfg).windows_per_s
+
+
+def main() -> None:
+    """Run the benchmark, print the table and write it to benchmarks/results/."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300, help="online updates to time")
+    parser.add_argument("--offline-steps", type=int, default=40)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        base = env_only(args.steps)
+        on = online(args.steps, Path(tmp))
+        off = offline(Path(tmp), args.offline_steps)
+    lines = [
+        "# Training throughput",
+        "",
+        f"Command: `.venv/bin/python benchmarks/training_throughput.py --steps {args.steps}`",
+        "",
+        "| measure | value |",
+        "| --- | ---: |",
+        f"| env team alone (baseline, same run): env steps/s | {base:.1f} |",
+        f"| online training: updates/s (4 windows each) | {on['updates_per_s']:.1f} |",
+        f"| online / env-alone ratio | {on['updates_per_s'] / base:.2f} |",
+        f"| offline training: windows/s (batch 16, n = 20) | {off:.1f} |",
+        "",
+        "Where an online update's time goes:",
+        "",
+        "| stage | fraction |",
+        "| --- | ---: |",
+    ]
+    for key, value in on.items():
+        if key.startswith("frac "):
+            lines.append(f"| {key[5:]} | {value:.1%} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
