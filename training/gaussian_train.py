@@ -70,6 +70,8 @@ class GaussianTrainConfig:
     """Global gradient-norm clip."""
     seed: int = 0
     """The one seed of the run."""
+    init: str | None = None
+    """Start from this checkpoint's weights (same architecture; fine-tuning)."""
     out: str = "checkpoints/formation.pt"
     """Checkpoint written at the end."""
     identifier: IdentifierConfig = field(default_factory=formation_identifier)
@@ -100,6 +102,8 @@ def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
     with torch.random.fork_rng():  # nn.Linear init draws from the global generator
         torch.manual_seed(int(model_generator(cfg.seed).initial_seed()))
         model = GraphIdentifier(train_cfg)
+    if cfg.init is not None:
+        model.load_state_dict(GraphIdentifier.from_checkpoint(cfg.init).state_dict())
     opt = torch.optim.Adam(model.parameters(), lr=1e-3 if paper else cfg.lr)
     fixed = _batch(rng, 50, [0.2], cfg.samples, cfg.sigma) if paper else None
     state = None
