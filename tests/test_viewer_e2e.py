@@ -75,6 +75,35 @@ def _flock_steps() -> list[dict[str, Any]]:
     return steps
 
 
+def _spawn_viewer() -> Any:
+    from rerun.experimental import ViewerClient
+
+    return ViewerClient.spawn(
+        headless=True,
+        port=_free_port(),
+        hide_welcome_screen=True,
+        executable_path=rerun_executable(),
+    )
+
+
+def _wait_for_run(viewer: Any, recording: str, last_step: int) -> tuple[Any, list]:
+    """Poll the viewer until ``recording``'s step time line reaches ``last_step`` (20 s)."""
+    deadline = time.monotonic() + 20
+    while True:
+        state = viewer.get_state()
+        steps = [
+            tl
+            for r in state.recordings
+            if recording in r.store_id
+            for tl in r.timelines
+            if tl.name == "step"
+        ]
+        if steps and steps[0].end == last_step:
+            return state, steps
+        assert time.monotonic() < deadline, f"run never fully arrived: {state}"
+        time.sleep(0.2)
+
+
 def _png(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
 
@@ -85,14 +114,7 @@ def _distinct_colours(img: np.ndarray) -> int:
 
 def test_live_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
     _require_vulkan()
-    from rerun.experimental import ViewerClient
-
-    viewer = ViewerClient.spawn(
-        headless=True,
-        port=_free_port(),
-        hide_welcome_screen=True,
-        executable_path=rerun_executable(),
-    )
+    viewer = _spawn_viewer()
     logger = None
     try:
         logger = RerunLogger.from_spec(
@@ -107,20 +129,7 @@ def test_live_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
         logger.rec.flush(timeout_sec=10)
 
         # Data arrives asynchronously: wait until the viewer holds the whole run.
-        deadline = time.monotonic() + 20
-        while True:
-            state = viewer.get_state()
-            steps = [
-                tl
-                for r in state.recordings
-                if "e2e-live" in r.store_id
-                for tl in r.timelines
-                if tl.name == "step"
-            ]
-            if steps and steps[0].end == N_STEPS - 1:
-                break
-            assert time.monotonic() < deadline, f"run never fully arrived: {state}"
-            time.sleep(0.2)
+        state, steps = _wait_for_run(viewer, "e2e-live", N_STEPS - 1)
         assert steps[0].start == 0
         assert "e2e-live" in (state.active_recording or "")
 
@@ -162,17 +171,11 @@ def test_live_training_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
     _require_vulkan()
     import dataclasses
 
-    from rerun.experimental import ViewerClient
     from test_training import tiny_config
 
     from training.online import train_online
 
-    viewer = ViewerClient.spawn(
-        headless=True,
-        port=_free_port(),
-        hide_welcome_screen=True,
-        executable_path=rerun_executable(),
-    )
+    viewer = _spawn_viewer()
     try:
         cfg = dataclasses.replace(
             tiny_config(tmp_path, steps=12, eval_every=6),
@@ -181,20 +184,7 @@ def test_live_training_run_in_headless_viewer(tmp_path: pathlib.Path) -> None:
         )
         result = train_online(cfg)
         assert result.step == 12
-        deadline = time.monotonic() + 20
-        while True:
-            state = viewer.get_state()
-            steps = [
-                tl
-                for r in state.recordings
-                if "e2e-train" in r.store_id
-                for tl in r.timelines
-                if tl.name == "step"
-            ]
-            if steps and steps[0].end == 12:
-                break
-            assert time.monotonic() < deadline, f"run never fully arrived: {state}"
-            time.sleep(0.2)
+        state, _ = _wait_for_run(viewer, "e2e-train", 12)
         views = {v.name for v in state.views}
         assert set(VIEW_NAMES) <= views, sorted(views)
         time.sleep(1.0)

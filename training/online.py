@@ -191,15 +191,7 @@ class _Loop:
             env.close()
         if not self.last_eval or self.last_eval.get("step") != self.progress.step:
             self._evaluate()
-        save_training_state(
-            self.run_dir,
-            self.model,
-            self.optimizer,
-            self.progress,
-            config=to_dict(cfg),
-            solver_state=self.solver_state,
-            average=self.average,
-        )
+        self._checkpoint(self.solver_state)
 
     def _update(self, team, wins, t, solver_state, bar, started, started_step):
         cfg = self.cfg
@@ -250,16 +242,19 @@ class _Loop:
         if cfg.eval_every and step % cfg.eval_every == 0:
             self._evaluate()
         if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
-            save_training_state(
-                self.run_dir,
-                self.model,
-                self.optimizer,
-                self.progress,
-                config=to_dict(cfg),
-                solver_state=out.solver_state,
-                average=self.average,
-            )
+            self._checkpoint(out.solver_state)
         return out.solver_state
+
+    def _checkpoint(self, solver_state: SolverState | None) -> None:
+        save_training_state(
+            self.run_dir,
+            self.model,
+            self.optimizer,
+            self.progress,
+            config=to_dict(self.cfg),
+            solver_state=solver_state,
+            average=self.average,
+        )
 
     def _evaluate(self) -> None:
         model = self.average if self.average is not None else self.model
