@@ -41,6 +41,11 @@ class IdentifierConfig:
     calibration_components: int = 4
     """Sigmoids in the learned monotone map from solver weights to edge weights
     (``φ(0) = 0``, values in [0, 1)); 0 returns the solver weights unchanged (the paper)."""
+    calibration: Literal["monotone", "pairwise"] = "monotone"
+    """monotone: the elementwise map φ(w) above (``calibration_components`` sigmoids);
+    pairwise: ``φ(w_ij, Y_ij)``, a small MLP on the pair's log solver weight and log feature
+    distance (:class:`identifier.model.PairwiseCalibration`), which can undo the per-robot
+    cut-offs of the log-degree solution; ``calibration_components`` is then unused."""
     solver_iterations: int = 500
     """Iteration cap K of Algorithm 1."""
     solver_tol: float = 1e-5
@@ -63,6 +68,12 @@ class IdentifierConfig:
     def feature_dim(self) -> int:
         """Feature dimension c of the trajectories the distances are computed from."""
         return self.pre_layers[-1] if self.post_layers is None else self.post_layers[-1]
+
+    @classmethod
+    def flocking(cls) -> IdentifierConfig:
+        """The default with the pairwise calibration φ(w, Y): the online flocking default
+        (docs/results.md: held-out F1@|E| 0.88 → 0.99 over the monotone calibration)."""
+        return cls(calibration="pairwise")
 
     @classmethod
     def paper_formation(cls) -> IdentifierConfig:

@@ -59,6 +59,40 @@ class MonotoneCalibration(nn.Module):
         return (terms * torch.softmax(self.logit_mix, dim=0)).sum(-1)
 
 
+class PairwiseCalibration(nn.Module):
+    """Learned map φ(w, y) from a pair's solver weight w and feature distance y to its weight.
+
+    ``φ = σ(a·log(w + ε) + c + MLP(log(w + ε), log y))``, a tanh MLP [2, h, h, 1] whose last
+    layer starts at zero (so φ starts monotone in w alone); the diagonal is forced to 0. y is
+    the encoder's feature distance (squared metres at initialisation: absolute scale matters,
+    since flocking interactions have a fixed range).
+    Applied to every pair alike, so it keeps symmetry and permutation equivariance; values in
+    (0, 1) off the diagonal (not exactly 0: φ(0, y) > 0, so an edge the solver cut can return).
+    """
+
+    def __init__(self, hidden: int = 16, eps: float = 1e-3) -> None:
+        super().__init__()
+        self.eps = eps
+        self.net = nn.Sequential(
+            nn.Linear(2, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh()
+        )
+        self.out = nn.Linear(hidden, 1)
+        # Start as σ(a·log(w + ε) + c): monotone in w, ignoring y, near the solver's weights.
+        self.slope = nn.Parameter(torch.tensor(1.0))
+        self.bias = nn.Parameter(torch.tensor(0.0))
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+
+    def forward(self, w: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """(B, n, n) solver weights and feature distances -> (B, n, n) weights in [0, 1)."""
+        n = w.shape[-1]
+        off = 1.0 - torch.eye(n, dtype=w.dtype, device=w.device)
+        u = torch.log(w.clamp_min(0.0) + self.eps)
+        v = torch.log(y.clamp_min(torch.finfo(y.dtype).tiny)) * off
+        z = self.slope * u + self.bias + self.out(self.net(torch.stack((u, v), dim=-1))).squeeze(-1)
+        return torch.sigmoid(z) * off
+
+
 class GraphIdentifier(nn.Module):
     """Identify the interaction graph of a robot team from a window of its trajectories.
 
@@ -80,7 +114,16 @@ class GraphIdentifier(nn.Module):
                 raise ValueError(f"distance_power must be > 1 or None, got {p}")
             self.raw_power = nn.Parameter(torch.log(torch.expm1(torch.tensor(p - 1.0))))
         k = self.config.calibration_components
-        self.calibration = MonotoneCalibration(k) if k > 0 else None
+        self.calibration: MonotoneCalibration | None = None
+        self.pairwise: PairwiseCalibration | None = None
+        if self.config.calibration == "pairwise":
+            self.pairwise = PairwiseCalibration()
+        elif self.config.calibration != "monotone":
+            raise ValueError(
+                f"calibration must be 'monotone' or 'pairwise', got {self.config.calibration!r}"
+            )
+        elif k > 0:
+            self.calibration = MonotoneCalibration(k)
 
     @property
     def distance_power(self) -> torch.Tensor | None:
@@ -116,7 +159,8 @@ class GraphIdentifier(nn.Module):
             An :class:`Identification`.
         """
         x = self._check(states)
-        _, dist, alpha, beta = self.encoder(x)
+        _, feat_dist, alpha, beta = self.encoder(x)
+        dist = feat_dist
         power = self.distance_power
         if power is not None:
             dist = dist.clamp_min(torch.finfo(dist.dtype).tiny) ** power
@@ -147,7 +191,12 @@ class GraphIdentifier(nn.Module):
                 compiled=cfg.solver_compiled,
                 return_state=True,
             )
-        adj = solver_adj if self.calibration is None else self.calibration(solver_adj)
+        if self.pairwise is not None:
+            adj = self.pairwise(solver_adj, feat_dist)
+        elif self.calibration is not None:
+            adj = self.calibration(solver_adj)
+        else:
+            adj = solver_adj
         return Identification(adj, alpha, beta, sstate, solver_adj)
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:

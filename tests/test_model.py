@@ -16,7 +16,9 @@ CONFIGS = [
     IdentifierConfig(),
     IdentifierConfig.paper_formation(),
     IdentifierConfig.paper_flocking(),
+    IdentifierConfig.flocking(),
 ]
+IDS = ["default", "formation", "flocking", "pairwise"]
 FAST = {"solver_iterations": 200}
 
 
@@ -25,7 +27,7 @@ def _model(cfg: IdentifierConfig, seed: int = 0) -> GraphIdentifier:
     return GraphIdentifier(dataclasses.replace(cfg, **FAST)).double()
 
 
-@pytest.mark.parametrize("cfg", CONFIGS, ids=["default", "formation", "flocking"])
+@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
 def test_equivariance_and_graph_properties(cfg: IdentifierConfig) -> None:
     model = _model(cfg)
     states, _ = flock_windows(2, 12, torch.Generator().manual_seed(0))
@@ -53,7 +55,7 @@ def test_any_n_and_identify_fields() -> None:
         assert warm.adj.shape == (3, n, n) and torch.isfinite(warm.adj).all()
 
 
-@pytest.mark.parametrize("cfg", CONFIGS, ids=["default", "formation", "flocking"])
+@pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
 def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
     # A fixed iteration count (tol = 0) makes the unrolled map smooth in the parameters; with
     # early stopping the stopping iteration can jump under a parameter step.
@@ -71,6 +73,43 @@ def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
     with torch.no_grad():
         loss1 = paper_loss(model(states), adj).mean()
     assert loss1 < loss0
+
+
+def test_pairwise_calibration_gets_gradient_and_stays_bounded() -> None:
+    torch.manual_seed(5)
+    cfg = dataclasses.replace(IdentifierConfig.flocking(), solver_iterations=60, solver_tol=0.0)
+    model = GraphIdentifier(cfg).double()
+    assert model.pairwise is not None and model.calibration is None
+    states, adj = flock_windows(4, 15, torch.Generator().manual_seed(5))
+    states, adj = states.double(), adj.double()
+    out = model(states)
+    assert torch.isfinite(out).all() and (out >= 0).all() and (out < 1).all()
+    # The MLP's last layer starts at zero, so its hidden layers get gradient from step 2 on.
+    opt = torch.optim.SGD(model.pairwise.parameters(), lr=1e-3)
+    for _ in range(2):
+        opt.zero_grad()
+        paper_loss(model(states), adj).mean().backward()
+        opt.step()
+    for name, p in model.pairwise.named_parameters():
+        assert p.grad is not None and p.grad.abs().sum() > 0, name
+    # Coincident robots (Y = 0) and an empty solver graph stay finite.
+    w = torch.zeros(1, 3, 3, dtype=torch.float64)
+    assert torch.isfinite(model.pairwise(w, torch.zeros_like(w))).all()
+
+
+def test_checkpoint_without_calibration_field_loads_as_monotone(tmp_path) -> None:
+    """Checkpoints written before the ``calibration`` field existed rebuild the same model."""
+    model = _model(IdentifierConfig())
+    path = save_checkpoint(tmp_path / "old.pt", model)
+    ckpt = torch.load(path, weights_only=False)
+    del ckpt["identifier_config"]["calibration"]
+    torch.save(ckpt, path)
+    loaded = GraphIdentifier.from_checkpoint(path).double()
+    assert loaded.config.calibration == "monotone" and loaded.pairwise is None
+    assert loaded.state_dict().keys() == model.state_dict().keys()
+    states, _ = flock_windows(2, 10, torch.Generator().manual_seed(6))
+    with torch.no_grad():
+        assert torch.equal(loaded(states.double()), model(states.double()))
 
 
 def test_default_config_learns_flocking_quickly() -> None:

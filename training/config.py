@@ -103,8 +103,9 @@ class OnlineConfig:
     """Training episode randomisation."""
     evaluation: EvalConfig = field(default_factory=EvalConfig)
     """Held-out evaluation set."""
-    identifier: IdentifierConfig = field(default_factory=IdentifierConfig)
-    """The identifier (encoder + solver)."""
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig.flocking)
+    """The identifier (encoder + solver); online default: the pairwise calibration φ(w, Y)
+    (``--identifier.calibration monotone`` gives the earlier elementwise one)."""
 
     def lr_at(self, step: int) -> float:
         """Learning rate of update ``step`` (0-based): a pure function, so resume needs no state."""
