@@ -157,7 +157,13 @@ class _Loop:
     def run(self, progress: Progress, solver_state: SolverState | None) -> None:
         cfg = self.cfg
         self.progress = progress
-        bar = tqdm(total=cfg.steps, initial=progress.step, disable=not cfg.progress, unit="upd")
+        bar = tqdm(
+            total=cfg.steps,
+            initial=progress.step,
+            disable=not cfg.progress,
+            unit="upd",
+            mininterval=0.5,  # a readable log when stdout is a file
+        )
         started, started_step = time.perf_counter(), progress.step
         team: list = []  # (env, policy) pairs, rebuilt when the robot count changes
         while self.progress.step < cfg.steps:
