@@ -13,8 +13,9 @@ over the half-vectorisation ``w = vech(W)``; in matrix form that is
 Speed: without autograd the loop runs either eagerly (pre-allocated buffers, ≈4 passes over an
 n² buffer per iteration) or, with ``compiled=True``, as ``torch.compile``'d blocks of
 :data:`~identifier.solver_kernels.BLOCK` iterations that fuse each iteration into one pass over
-``2Y`` (see :mod:`identifier.solver_kernels`). Both give the same iterates (up to the summation
-order of the row sums).
+``2Y`` (see :mod:`identifier.solver_kernels`), or, with ``compiled="cpp"``, entirely in a C++
+kernel (:mod:`identifier.solver_cpp`; one pass over the upper triangle of ``2Y``). All give the
+same iterates (up to the summation order of the row sums).
 
 Gradient flow (``grad_iterations``): with ``None`` every iteration is recorded by autograd (exact
 unrolled gradient; a custom autograd function saves only a bool mask, ≈1 byte per pair per
@@ -124,6 +125,17 @@ def _eager_dense(neg: torch.Tensor, inv2b: torch.Tensor) -> Callable[[torch.Tens
     return degree
 
 
+def _block(
+    compiled: bool | str, neg: torch.Tensor, inv2b: torch.Tensor
+) -> tuple[str, tuple[torch.Tensor, ...]] | None:
+    """The ``block`` argument of :func:`~identifier.solver_state.drive` for ``compiled``."""
+    if compiled == "cpp":
+        return ("cpp", (neg, inv2b))
+    if compiled is True or compiled is False:
+        return ("dense", (neg, inv2b)) if compiled else None
+    raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
+
+
 @overload
 def solve_graph(
     dist: torch.Tensor,
@@ -134,7 +146,7 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool = ...,
+    compiled: bool | Literal["cpp"] = ...,
     return_state: Literal[False] = ...,
 ) -> torch.Tensor: ...
 
@@ -149,7 +161,7 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool = ...,
+    compiled: bool | Literal["cpp"] = ...,
     return_state: Literal[True],
 ) -> tuple[torch.Tensor, SolverState]: ...
 
@@ -163,7 +175,7 @@ def solve_graph(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    compiled: bool = False,
+    compiled: bool | Literal["cpp"] = False,
     return_state: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, SolverState]:
     """Solve the log-degree graph-learning problem with Algorithm 1, batched and differentiable.
@@ -183,7 +195,11 @@ def solve_graph(
         compiled: run the no-grad iterations as ``torch.compile``'d fused blocks (one pass over
             ``2Y`` per iteration; the first call per dtype compiles for seconds; falls back to
             eager with a warning if compilation fails). Up to ``BLOCK − 1`` surplus iterations
-            are computed and discarded at the end of a call, never applied.
+            are computed and discarded at the end of a call, never applied. ``"cpp"``: run the
+            whole no-grad loop in the C++ kernel of :mod:`identifier.solver_cpp` (built on first
+            use, tens of seconds, cached on disk by torch; same iterates up to the summation
+            order; raises ``RuntimeError`` if it cannot be built). The recorded
+            (``grad_iterations``) tail always runs in torch.
         return_state: also return the :class:`SolverState`.
 
     Returns:
@@ -214,7 +230,7 @@ def solve_graph(
         grad_iterations=grad_iterations,
         degree_nograd=_eager_dense(neg, inv2b_c),
         degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
-        block=("dense", (neg, inv2b_c)) if compiled else None,
+        block=_block(compiled, neg, inv2b_c),
         alpha=a1,
         lip=lip,
         tol2=tol2,

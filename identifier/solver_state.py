@@ -99,9 +99,16 @@ def run_loop(
         degree: eager (B, n) ω -> (B, n) degrees (the fallback path).
         block: ``(kind, leading args)`` to use the compiled block of :mod:`solver_kernels`, or
             None for the eager loop. A compile failure warns once and falls back to eager.
+            Kind ``"cpp"`` with ``(neg, inv2b)`` runs :func:`identifier.solver_cpp.run_dense`
+            (a build failure raises).
         alpha, lip, tol2: (B, 1).
         iterations: iteration cap.
     """
+    if block is not None and block[0] == "cpp":
+        from identifier.solver_cpp import run_dense
+
+        neg, inv2b = block[1]
+        return run_dense(neg, inv2b, alpha, lip, tol2, iterations, st)
     if block is not None and block[0] not in _COMPILE_FAILED:
         kind, lead = block
         try:

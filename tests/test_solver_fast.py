@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 import torch
 
@@ -21,6 +23,56 @@ def _problem(n: int, seed: int, batch: int = 1) -> torch.Tensor:
 def dynamo_only(monkeypatch: pytest.MonkeyPatch) -> None:
     """Trace the blocks with dynamo but skip C++ code generation (keeps tests fast)."""
     monkeypatch.setattr(K, "COMPILE_BACKEND", "eager")
+
+
+@pytest.fixture(scope="module")
+def cpp_backend() -> None:
+    """Build the C++ backend once per session; skip without a toolchain (fail under ``CI``)."""
+    from identifier import solver_cpp
+
+    try:
+        solver_cpp.load()
+    except RuntimeError as exc:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI must build the C++ solver backend (compiler + ninja): {exc}")
+        pytest.skip(f"C++ solver backend unavailable: {exc}")
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_cpp_backend_matches_eager_loop(cpp_backend: None, dtype: torch.dtype) -> None:
+    rtol = 1e-10 if dtype == torch.float64 else 1e-4
+    alpha = torch.tensor([0.5, 1.0, 2.0], dtype=dtype)
+    for n, iters, tol in ((5, 300, 1e-6), (30, 13, 0.0), (30, 400, 1e-6), (100, 120, 1e-5)):
+        dist = _problem(n, seed=n, batch=3).to(dtype)
+        kw = {"iterations": iters, "tol": tol, "return_state": True}
+        ref, st_ref = solve_graph(dist, alpha, 0.4, **kw)  # type: ignore[call-overload]
+        out, st = solve_graph(dist, alpha, 0.4, compiled="cpp", **kw)  # type: ignore[call-overload]
+        scale = ref.abs().amax()
+        assert float((out - ref).abs().amax()) <= rtol * float(scale)
+        assert torch.equal(st.iterations, st_ref.iterations)
+        assert torch.equal(st.converged, st_ref.converged)
+        for a, b in ((st.lam, st_ref.lam), (st.lam_prev, st_ref.lam_prev), (st.tau, st_ref.tau)):
+            assert float((a - b).abs().amax()) <= rtol * float(b.abs().amax())
+        # warm start from the returned state continues identically on both paths
+        ref2, st_ref2 = solve_graph(dist, alpha, 0.4, iterations=50, tol=0.0, state=st_ref,
+                                    return_state=True)  # fmt: skip
+        out2, st2 = solve_graph(dist, alpha, 0.4, iterations=50, tol=0.0, state=st,
+                                compiled="cpp", return_state=True)  # fmt: skip
+        assert float((out2 - ref2).abs().amax()) <= rtol * float(ref2.abs().amax())
+        assert torch.equal(st2.iterations, st_ref2.iterations)
+
+
+def test_cpp_backend_grad_tail_and_squeeze(cpp_backend: None) -> None:
+    dist = _problem(12, seed=3)[0].requires_grad_(True)
+    ref = solve_graph(dist, 1.0, 0.5, iterations=60, grad_iterations=5)
+    out = solve_graph(dist, 1.0, 0.5, iterations=60, grad_iterations=5, compiled="cpp")
+    assert out.shape == (12, 12)
+    assert torch.allclose(out, ref, rtol=1e-10, atol=1e-12)
+    (g_ref,) = torch.autograd.grad(ref.sum(), dist)
+    (g,) = torch.autograd.grad(out.sum(), dist)
+    assert torch.allclose(g, g_ref, rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="compiled"):
+        solve_graph(dist.detach(), 1.0, 0.5, compiled="gpu")  # type: ignore[call-overload]
 
 
 @pytest.mark.parametrize("tol", [0.0, 1e-6])
