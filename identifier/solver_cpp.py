@@ -3,7 +3,8 @@
 The kernel (``identifier/csrc/solver_dense.cpp``, loaded from the source tree) runs the whole
 no-grad loop for each item of a batch: per iteration one pass over the upper triangle of
 ``neg = −2Y`` (each pair is computed once and added to both degrees, so half of the n×n array is
-read), then the O(n) dual update, momentum and relative-change stopping test of
+read; four rows per sweep, so each degree entry is updated once per four pairs), then the O(n)
+dual update, momentum and relative-change stopping test of
 :func:`identifier.solver_kernels.update`. It is single-threaded; the pair loop is vectorised
 (``#pragma omp simd``) and has an AVX2 variant chosen at run time.
 

@@ -2,8 +2,9 @@
 //
 // Per item and iteration: one pass over the upper triangle of neg = -2Y (row-major n x n) giving
 // the degrees d_i = sum_j max(0, w_i + w_j - 2y_ij) / (2 beta) (each pair is computed once and
-// added to both endpoints, so half the array is read), then the O(n) dual update, the FISTA
-// momentum and the relative-change stopping test, exactly as identifier.solver_kernels.update.
+// added to both endpoints, so half the array is read; four rows per sweep), then the O(n) dual
+// update, the FISTA momentum and the relative-change stopping test, exactly as
+// identifier.solver_kernels.update.
 #include <torch/extension.h>
 
 #include <cmath>
@@ -12,24 +13,54 @@
 
 namespace {
 
-// raw[j] = sum_{i != j} max(0, om_i + om_j + neg_ij)  (neg is symmetric; only i < j is read)
+template <typename T>
+inline __attribute__((always_inline)) T relu(T x) {
+  return x > T(0) ? x : T(0);
+}
+
+// raw[j] = sum_{i != j} max(0, om_i + om_j + neg_ij)  (neg is symmetric; only i < j is read).
+// Rows are taken four at a time so raw[j] is loaded and stored once per four pairs.
 template <typename T>
 inline __attribute__((always_inline)) void tri_rowsums(const T* __restrict neg,
                                                        const T* __restrict om,
                                                        T* __restrict raw, int64_t n) {
   for (int64_t j = 0; j < n; ++j) raw[j] = T(0);
-  for (int64_t i = 0; i < n; ++i) {
+  int64_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const T* __restrict r0 = neg + i * n;
+    const T* __restrict r1 = r0 + n;
+    const T* __restrict r2 = r1 + n;
+    const T* __restrict r3 = r2 + n;
+    const T o0 = om[i], o1 = om[i + 1], o2 = om[i + 2], o3 = om[i + 3];
+    // pairs inside the block of four rows
+    const T w01 = relu((o0 + o1) + r0[i + 1]), w02 = relu((o0 + o2) + r0[i + 2]);
+    const T w03 = relu((o0 + o3) + r0[i + 3]), w12 = relu((o1 + o2) + r1[i + 2]);
+    const T w13 = relu((o1 + o3) + r1[i + 3]), w23 = relu((o2 + o3) + r2[i + 3]);
+    T s0 = T(0), s1 = T(0), s2 = T(0), s3 = T(0);
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+    for (int64_t j = i + 4; j < n; ++j) {
+      const T oj = om[j];
+      const T w0 = relu((o0 + oj) + r0[j]), w1 = relu((o1 + oj) + r1[j]);
+      const T w2 = relu((o2 + oj) + r2[j]), w3 = relu((o3 + oj) + r3[j]);
+      s0 += w0;
+      s1 += w1;
+      s2 += w2;
+      s3 += w3;
+      raw[j] += (w0 + w1) + (w2 + w3);
+    }
+    raw[i] += s0 + ((w01 + w02) + w03);
+    raw[i + 1] += s1 + ((w01 + w12) + w13);
+    raw[i + 2] += s2 + ((w02 + w12) + w23);
+    raw[i + 3] += s3 + ((w03 + w13) + w23);
+  }
+  for (; i < n; ++i) {  // the last n mod 4 rows
     const T* __restrict row = neg + i * n;
     const T oi = om[i];
-    T r = T(0);
-#pragma omp simd reduction(+ : r)
     for (int64_t j = i + 1; j < n; ++j) {
-      T w = (oi + om[j]) + row[j];
-      w = w > T(0) ? w : T(0);
-      r += w;
+      const T w = relu((oi + om[j]) + row[j]);
+      raw[i] += w;
       raw[j] += w;
     }
-    raw[i] += r;
   }
 }
 
