@@ -1,10 +1,10 @@
 """Benchmark identifier.solve_graph / solve_graph_knn (writes benchmarks/results/solver.md).
 
-Sections: no-grad ms/iteration (eager and compiled) against the memory-bandwidth bound measured
-in the same run (time to read the n×n array once); forward+backward ms/iteration and saved bytes
-per n² per iteration (saved_tensors_hooks); cvxpy (Clarabel) vs ours to a 1e-6 objective gap;
-iterations to a 1e-3 gap on sliding flocking windows (random / 1.5×kNN / mean-field / warm
-start); the kNN-restricted solver (error vs full, time at n = 10⁴, 10⁵).
+Sections: no-grad ms/iteration (eager, compiled, C++ backend) against the memory-bandwidth bound
+measured in the same run (time to read the n×n array once); forward+backward ms/iteration and
+saved bytes per n² per iteration (saved_tensors_hooks); cvxpy (Clarabel) vs ours to a 1e-6
+objective gap; iterations to a 1e-3 gap on sliding flocking windows (random / 1.5×kNN /
+mean-field / warm start); the kNN-restricted solver (error vs full, time at n = 10⁴, 10⁵).
 
 Run: .venv/bin/python benchmarks/solver.py [--quick]   (1 thread, flush-denormal on)
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from identifier import SolverState, objective, solve_graph, solve_graph_knn, to_dense
+from identifier import SolverState, objective, solve_graph, solve_graph_knn, solver_cpp, to_dense
 from identifier.edges import pairwise_sq_dists
 
 OUT = Path(__file__).parent / "results" / "solver.md"
@@ -41,7 +41,7 @@ def best(fn, reps: int) -> float:
     return min(times)
 
 
-def nograd_ms(dist: torch.Tensor, k_lo: int, k_hi: int, compiled: bool) -> float:
+def nograd_ms(dist: torch.Tensor, k_lo: int, k_hi: int, compiled: bool | str) -> float:
     def run(k: int) -> None:
         with torch.no_grad():
             solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, compiled=compiled)
@@ -200,6 +200,10 @@ def main() -> None:
         t0 = time.perf_counter()
         solve_graph(problem(64, dtype), 1.0, 1.0, iterations=8, compiled=True)
         print(f"compile {dtype}: {time.perf_counter() - t0:.1f} s", flush=True)
+    t0 = time.perf_counter()
+    solver_cpp.load()  # builds unless torch's on-disk extension cache already holds this source
+    t_cpp = time.perf_counter() - t0
+    print(f"C++ backend build/load: {t_cpp:.1f} s", flush=True)
     for n in sizes:
         for dtype in (torch.float32, torch.float64):
             dist = problem(n, dtype)
@@ -207,11 +211,13 @@ def main() -> None:
             k_hi = {50: 400, 200: 200, 1000: 104, 3000: 24}[n]
             eager = nograd_ms(dist, 8, k_hi, compiled=False)
             comp = nograd_ms(dist, 8, k_hi, compiled=True)
+            cpp = nograd_ms(dist, 8, k_hi, compiled="cpp")
             bw, per = backward_stats(dist, {50: 100, 200: 50, 1000: 10, 3000: 4}[n])
             name = str(dtype).replace("torch.", "")
             rows.append(
                 f"| {n} | {name} | {bound:.4f} | {eager:.4f} ({eager / bound:.1f}x) "
-                f"| {comp:.4f} ({comp / bound:.1f}x) | {bw:.3f} | {per:.2f} |"
+                f"| {comp:.4f} ({comp / bound:.1f}x) | {cpp:.4f} ({cpp / bound:.2f}x) "
+                f"| {bw:.3f} | {per:.2f} |"
             )
             print(rows[-1], flush=True)
     cv = []
@@ -239,8 +245,8 @@ def main() -> None:
             "`saved_tensors_hooks` (including the one-off read-out).",
             "",
             "| n | dtype | read n×n once (ms) | eager ms/iter (ratio) | compiled ms/iter (ratio) "
-            "| fwd+bwd ms/iter | saved bytes/n²/iter |",
-            "|---|---|---|---|---|---|---|",
+            "| cpp ms/iter (ratio) | fwd+bwd ms/iter | saved bytes/n²/iter |",
+            "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
             "Time to a relative objective gap ≤ 1e-6 (float64, α = β = 1, ours compiled):",

@@ -55,9 +55,10 @@ class IdentifierConfig:
     solver_knn: int | None = None
     """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
     O(n·k′) solver work); None (default) runs the full solver."""
-    solver_compiled: bool = False
-    """Run the no-grad solver iterations as torch.compile'd fused blocks (fast at large n; the
-    first call per dtype compiles for tens of seconds)."""
+    solver_compiled: bool | Literal["cpp"] = False
+    """Run the no-grad solver iterations as torch.compile'd fused blocks (True; fast at large n,
+    the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
+    solver only, built once on first use; the kNN solver then runs its eager loop)."""
 
     @property
     def state_dim(self) -> int:

@@ -176,7 +176,7 @@ class GraphIdentifier(nn.Module):
                 tol=cfg.solver_tol,
                 state=start,
                 grad_iterations=cfg.grad_iterations,
-                compiled=cfg.solver_compiled,
+                compiled=cfg.solver_compiled is True,
             )
             solver_adj, sstate = to_dense(graph), graph.state
         else:

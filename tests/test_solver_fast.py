@@ -224,6 +224,25 @@ def test_model_knn_option_close_to_full_and_trains() -> None:
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in knn.encoder.parameters())
 
 
+def test_model_cpp_solver_option_matches_default(cpp_backend: None) -> None:
+    import dataclasses
+
+    from synthetic_flock import flock_windows
+
+    from identifier import GraphIdentifier, IdentifierConfig
+
+    cfg = dataclasses.replace(IdentifierConfig(), solver_iterations=200)
+    torch.manual_seed(0)  # parameter init only
+    ref = GraphIdentifier(cfg).double()
+    cpp = GraphIdentifier(dataclasses.replace(cfg, solver_compiled="cpp")).double()
+    cpp.load_state_dict(ref.state_dict())
+    states, _ = flock_windows(2, 30, torch.Generator().manual_seed(8))
+    a_ref, a_cpp = ref(states.double()), cpp(states.double())
+    assert torch.allclose(a_cpp, a_ref, rtol=1e-9, atol=1e-12)
+    a_cpp.sum().backward()  # the recorded grad_iterations tail runs in torch
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in cpp.encoder.parameters())
+
+
 def test_knn_block_path_matches_eager(dynamo_only: None) -> None:
     x = torch.rand(60, 2, generator=torch.Generator().manual_seed(9), dtype=torch.float64)
     ref = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7)
