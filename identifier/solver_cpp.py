@@ -6,7 +6,7 @@ no-grad loop for each item of a batch: per iteration one pass over the upper tri
 read; four rows per sweep, so each degree entry is updated once per four pairs), then the O(n)
 dual update, momentum and relative-change stopping test of
 :func:`identifier.solver_kernels.update`. It is single-threaded; the pair loop is vectorised
-(``#pragma omp simd``) and has an AVX2 variant chosen at run time.
+(``#pragma omp simd``) and has an AVX2 variant (intrinsics, chosen at run time).
 
 It is compiled with :func:`torch.utils.cpp_extension.load_inline` on first use (tens of seconds;
 torch caches the build on disk, keyed by the source, so later processes only load it).
