@@ -240,7 +240,9 @@ def main() -> None:
             "(1 thread, flush-denormal on; shared 2-core machine, ratios are same-run).",
             "",
             "No-grad ms/iteration against the bound (time to read the n×n array once, best of 30), "
-            "eager loop and `compiled=True` (torch.compile inductor, blocks of 8 iterations); "
+            "eager loop, `compiled=True` (torch.compile inductor, blocks of 8 iterations) and "
+            '`compiled="cpp"` (C++ kernel running the whole loop, reads the upper triangle only; '
+            f"build/load this run {t_cpp:.1f} s, a cold build ≈35 s, cached on disk after); "
             "fwd+bwd with full unrolling; saved bytes per n² per iteration via "
             "`saved_tensors_hooks` (including the one-off read-out).",
             "",
