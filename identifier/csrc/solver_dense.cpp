@@ -14,6 +14,10 @@
 #include <type_traits>
 #include <vector>
 
+#ifndef SG_ALLOW_AVX2
+#define SG_ALLOW_AVX2 1  // -DSG_ALLOW_AVX2=0 forces the portable sweep (for testing it)
+#endif
+
 namespace {
 
 template <typename T>
@@ -170,7 +174,7 @@ void tri_rowsums_base(const T* neg, const T* om, T* raw, int64_t n) {
 
 template <typename T>
 void rowsums(const T* neg, const T* om, T* raw, int64_t n) {
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  static const bool avx2 = SG_ALLOW_AVX2 && __builtin_cpu_supports("avx2");
   if (avx2) {
     if constexpr (std::is_same_v<T, float>) {
       tri_rowsums_avx2<Avx2F32>(neg, om, raw, n);
