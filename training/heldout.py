@@ -75,22 +75,24 @@ def collect_windows(
     *,
     length: int,
     target: Target,
-    count: int,
+    count: int | None,
     max_cycles: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Run one scripted episode and take ``count`` windows evenly spaced in time.
+    """Run one scripted episode and take ``count`` windows evenly spaced in time (None: all).
 
     Returns:
-        states (count, n, length, 2) and targets (count, n, n), float64.
+        states (W, n, length, 2) and targets (W, n, n), float64.
     """
     env, policy = make_env(env_name, episode.n_robots, max_cycles)
     win = envs.TrajectoryWindow(env, length=length, target=target)
     win.reset(seed=episode.seed, options=episode.options)
-    take = set(np.linspace(length - 1, max_cycles, count).round().astype(int).tolist())
+    take = None
+    if count is not None:
+        take = set(np.linspace(length - 1, max_cycles, count).round().astype(int).tolist())
     states, adjs = [], []
     for t in range(1, max_cycles + 1):
         win.step(policy(env))
-        if t in take and win.ready:
+        if (take is None or t in take) and win.ready:
             s, a = win.window()
             states.append(s)
             adjs.append(a)

@@ -18,6 +18,7 @@ import envs
 from identifier import GraphIdentifier, baselines
 
 from .config import EvaluateConfig
+from .heldout import Episode, collect_windows
 
 Method = Callable[[torch.Tensor], torch.Tensor]
 """(B, n, d, s) float64 trajectories -> (B, n, n) edge scores / weights."""
@@ -84,21 +85,10 @@ def flocking_episode(
     Returns:
         states (W, n, window, 2) and targets (W, n, n), float64.
     """
-    env = envs.FlockingEnv(n, max_cycles=steps)
-    win = envs.TrajectoryWindow(env, length=window, target="mean")
-    policy = envs.FlockingPolicy()
-    win.reset(seed=seed, options=options)
-    states, adjs = [], []
-    for _ in range(steps):
-        win.step(policy(env))
-        if win.ready:
-            s, a = win.window()
-            states.append(s)
-            adjs.append(a)
-        if not win.agents:
-            break
-    env.close()
-    return np.stack(states), np.stack(adjs)
+    episode = Episode(n_robots=n, seed=seed, options=dict(options))
+    return collect_windows(
+        "flocking", episode, length=window, target="mean", count=None, max_cycles=steps
+    )
 
 
 def flocking_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
