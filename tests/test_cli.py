@@ -37,6 +37,9 @@ def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
         return [str(choice)], choice
     if origin in (typing.Union, types.UnionType):
         inner = [a for a in args if a is not type(None)]
+        literal = [a for a in inner if typing.get_origin(a) is typing.Literal]
+        if literal and len(inner) > 1:  # e.g. bool | Literal["cpp"]: parse the literal arm
+            return _other_value(literal[0], default)
         fallback = {int: 0, float: 0.0, str: ""}.get(inner[0], ())
         return _other_value(inner[0], fallback if default is None else default)
     if origin is tuple:
