@@ -22,15 +22,8 @@ import numpy as np
 import torch
 
 from training.config import MonitorConfig
-from training.monitor import (
-    Episode,
-    Identify,
-    LinkMonitor,
-    MonitorResult,
-    NominalLeastSquares,
-    detection_metrics,
-    learned_identifier,
-)
+from training.monitor import Identify, LinkMonitor, NominalLeastSquares, learned_identifier
+from training.monitor_run import Episode, MonitorResult, detection_metrics
 
 RATIOS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 CONFIRMS = (1, 2)

@@ -12,14 +12,8 @@ import pytest
 import rerun.chunk as rc
 
 from training.config import MonitorConfig
-from training.monitor import (
-    Episode,
-    LinkMonitor,
-    MonitorResult,
-    NominalLeastSquares,
-    detection_metrics,
-    run_monitor,
-)
+from training.monitor import LinkMonitor, NominalLeastSquares
+from training.monitor_run import Episode, MonitorResult, detection_metrics, run_monitor
 from training.rerun_logger import RerunLogger
 
 # Small, stiff formation: 8 robots, k_p = 5, k_d = 1 (relative coupling error ≈ 0.1 per window).

@@ -63,7 +63,7 @@ def main(args: Sequence[str] | None = None) -> None:
         print(evaluate_summary(run_evaluate(cfg), cfg))
         return
     if isinstance(cfg, MonitorConfig):
-        from .monitor import main as run_monitor_cli
+        from .monitor_run import main as run_monitor_cli
 
         print(run_monitor_cli(cfg))
         return
