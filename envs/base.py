@@ -16,6 +16,7 @@ truth, the observations and the policies all see the same degraded graph;
 from __future__ import annotations
 
 import dataclasses
+import operator
 import warnings
 from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol
@@ -27,10 +28,11 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from typing_extensions import override
 
+from envs import kernels
 from envs.config import SwarmConfig
 from envs.faults import LinkFaults, check_drop_prob
 from envs.geometry import Geometry, edges_to_dense, pos_diff
-from envs.io import build_spaces, observations, parse_actions
+from envs.io import build_spaces, check_accel, observations, parse_actions
 from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
 from envs.rendering import draw_frame
@@ -100,6 +102,8 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._pos_vel = (np.zeros((n_robots, 2)), np.zeros((n_robots, 2)))
         self._state = np.zeros((n_robots, 4))
         self._cycles = 0
+        # The last actions_from_array result: its float32 array and the row views it handed out.
+        self._packed: tuple[F32, list[F32]] | None = None
 
     def _build_spaces(self) -> None:
         spaces = build_spaces(self._config, self.possible_agents)
@@ -195,8 +199,14 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def actions_from_array(self, accel: F64) -> dict[str, F32]:
         """Turn (n, 2) accelerations into ``{agent: float32 action}`` clipped to the Box."""
         acc = self._config.max_accel
-        arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
-        return dict(zip(self.agents, arr, strict=False))  # agents: all robots or none
+        accel = np.asarray(accel, dtype=np.float64)
+        if accel.ndim == 2 and accel.shape[1] == 2:
+            arr = kernels.clip_to_f32(np.ascontiguousarray(accel), acc)  # one compiled pass
+        else:
+            arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
+        rows = list(arr)
+        self._packed = (arr, rows)
+        return dict(zip(self.agents, rows, strict=False))  # agents: all robots or none
 
     # ----- ParallelEnv API --------------------------------------------------------------------
     @override
@@ -241,7 +251,8 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._cycles += 1  # the new state's step index: faults are scheduled by it
         geom = self._update(self._world.step(accel))
         live = self.agents
-        obs, rew = self._observations(geom), self._rewards(geom).tolist()
+        obs, rew_arr = self._observations_rewards(geom)
+        rew = rew_arr.tolist()
         truncated = self._cycles >= self.max_cycles
         rewards = dict(zip(live, rew, strict=True))  # live: all robots, in index order
         terms = dict.fromkeys(live, False)
@@ -271,7 +282,15 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
 
     # ----- internals --------------------------------------------------------------------------
     def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
-        return parse_actions(actions, self.possible_agents, self.index, self._config.max_accel)
+        packed, agents, acc = self._packed, self.possible_agents, self._config.max_accel
+        if (
+            packed is not None
+            and len(actions) == len(packed[1]) == len(agents)
+            and all(map(operator.is_, actions.values(), packed[1]))
+            and list(actions) == agents
+        ):  # the very row views of actions_from_array (edits to them show in its array)
+            return check_accel(packed[0].astype(np.float64), agents, acc)
+        return parse_actions(actions, agents, self.index, acc)
 
     def _update(self, state: F64) -> Geometry:
         self._state[:] = state
@@ -279,7 +298,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         pos.flags.writeable = vel.flags.writeable = False
         self._nominal = self._edges(pos)  # the one neighbour search of this step
         for arr in (*self._nominal[0], *self._nominal[1:]):
-            if arr is not None:
+            if arr is not None and arr.flags.writeable:
                 arr.flags.writeable = False
         self._pos_vel = (pos, vel)
         self._geom = self._build_geometry(redraw=True)
@@ -303,6 +322,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
             pairs, w = pairs.select(keep), w[keep]
             sdist = None if sdist is None else sdist[keep]
         return Geometry(*self._pos_vel, pairs, w, sdist)
+
+    def _observations_rewards(self, geom: Geometry) -> tuple[dict[str, F32], F64]:
+        """This step's observation dict and (n,) rewards (a task may fuse the two)."""
+        return self._observations(geom), self._rewards(geom)
 
     def _observations(self, geom: Geometry) -> dict[str, F32]:
         obs = observations(

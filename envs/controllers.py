@@ -6,9 +6,12 @@ Every law only uses a robot's own state and the states of its neighbours on the 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
+from envs import kernels
 from envs.config import FlockingConfig, FormationConfig
 from envs.geometry import Geometry
 from envs.graphs import sigma_norm
@@ -123,17 +126,12 @@ def flocking_control_edges(geom: Geometry, config: FlockingConfig) -> F64:
     """
     eps, w = config.epsilon, geom.edge_weight
     sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
-    d_sigma = float(sigma_norm(config.desired_distance, eps))
-    coef = w * action_function(sdist - d_sigma, config.a, config.b) / (1.0 + eps * sdist)
-    (dvx, dvy), e = geom.dvel, geom.edges
-    fx = coef * e.dx + w * dvx  # gradient + consensus along x, (E,): q_j − q_i and p_j − p_i
-    fy = coef * e.dy + w * dvy
-    target = np.asarray(config.target, dtype=np.float64)
-    accel = -config.c1 * (geom.pos - target) - config.c2 * geom.vel
-    sx, sy = geom.edge_sums(fx, fy, antisymmetric=True)
-    accel[:, 0] += sx
-    accel[:, 1] += sy
-    return accel
+    d = config.desired_distance
+    d_sigma = (math.sqrt(1.0 + eps * d * d) - 1.0) / eps  # ‖d‖_σ
+    tx, ty = config.target
+    params = np.array((eps, d_sigma, config.a, config.b, config.c1, config.c2, tx, ty), float)
+    e = geom.edges  # gradient + consensus per edge (q_j − q_i, p_j − p_i), then navigation
+    return kernels.flocking_accel(geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params)
 
 
 def formation_control_edges(geom: Geometry, targets: F64, config: FormationConfig) -> F64:

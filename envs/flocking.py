@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -10,10 +11,10 @@ import numpy as np
 from numpy.typing import NDArray
 from typing_extensions import override
 
+from envs import kernels
 from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FlockingConfig, make_config
-from envs.graphs import bump, sigma_norm
-from envs.neighbors import radius_pairs, spawn_separated
+from envs.neighbors import Pairs, radius_pairs, spawn_separated
 
 __all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
 
@@ -108,12 +109,18 @@ class FlockingEnv(SwarmEnv):
     @override
     def _edges(self, pos: NDArray[np.float64]) -> Edges:
         cfg = self._config
-        pairs = radius_pairs(pos, cfg.comm_radius, grid=self._grid)
-        eps = cfg.epsilon  # σ-norms from the squared lengths, shared with the controller
-        sdist = np.sqrt(1.0 + eps * pairs.d2)
-        sdist -= 1.0
-        sdist *= 1.0 / eps
-        w = bump(sdist * (1.0 / float(sigma_norm(cfg.comm_radius, cfg.epsilon))), cfg.h)
+        eps, r = cfg.epsilon, cfg.comm_radius
+        # σ-norms from the squared lengths (shared with the controller) and bump weights.
+        inv_r_sigma = eps / (math.sqrt(1.0 + eps * r * r) - 1.0)
+        if not self._grid:  # one compiled pass over all pairs: search, σ-norms and weights
+            x, y = pos[:, 0].copy(), pos[:, 1].copy()
+            idx, geo = kernels.flocking_graph(x, y, r * r, eps, inv_r_sigma, cfg.h)
+            idx.flags.writeable = geo.flags.writeable = False
+            i, j, key = idx
+            dx, dy, d2, dist, sdist, w = geo
+            return Pairs(i, j, key, dx, dy, d2, dist), w, sdist
+        pairs = radius_pairs(pos, r, grid=True)
+        sdist, w = kernels.flocking_weights(pairs.d2, eps, inv_r_sigma, cfg.h)
         keep = w > 0  # the graph's support (a roll-off weight can round to 0 just inside r)
         if not keep.all():
             pairs, w, sdist = pairs.select(keep), w[keep], sdist[keep]
@@ -124,10 +131,29 @@ class FlockingEnv(SwarmEnv):
         return self.n_robots > self._config.spatial_index_threshold
 
     @override
+    def _observations_rewards(
+        self, geom: Geometry
+    ) -> tuple[dict[str, NDArray[np.float32]], NDArray[np.float64]]:
+        # Observations and rewards from one compiled pass over the edges (the same values as
+        # _observations and _rewards: positions are reported against the origin here).
+        e, cfg = geom.edges, self._config
+        obs, rew = kernels.flocking_observations(
+            self._state,
+            geom.vel,
+            e.i,
+            e.j,
+            e.dist,
+            geom.edge_weight,
+            cfg.n_neighbors,
+            self._obs_low,
+            self._obs_high,
+            cfg.desired_distance,
+        )
+        return dict(zip(self.agents, obs, strict=False)), rew
+
+    @override
     def _rewards(self, geom: Geometry) -> NDArray[np.float64]:
-        d, w, (dvx, dvy) = self._config.desired_distance, geom.edge_weight, geom.dvel
-        # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²), summed per robot over its edges.
-        gap = geom.edge_dist - d
-        cost, deg = geom.edge_sums(w * (gap * gap + dvx * dvx + dvy * dvy), w)
-        cost /= np.maximum(deg, 1e-12)
-        return -np.where(deg > 0, np.maximum(cost, 0.0), 1.0)
+        # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²) / Σ_j a_ij, summed per robot over its edges.
+        e = geom.edges
+        d = self._config.desired_distance
+        return kernels.flocking_rewards(geom.vel, e.i, e.j, e.dist, geom.edge_weight, d)

@@ -9,11 +9,11 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
+from envs import kernels
 from envs.config import SwarmConfig
 from envs.geometry import Geometry
-from envs.neighbors import nearest_from_edges
 
-__all__ = ["SLOT", "Spaces", "build_spaces", "observations", "parse_actions"]
+__all__ = ["SLOT", "Spaces", "build_spaces", "check_accel", "observations", "parse_actions"]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -77,11 +77,15 @@ def parse_actions(
             if arr.shape != (2,):
                 raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
             accel[index[agent]] = arr
-    if not np.isfinite(accel).all():
-        i = int(np.argmax(~np.isfinite(accel).all(axis=1)))
-        raise ValueError(f"action of {agents[i]} is not finite: {accel[i]}")
-    np.minimum(accel, max_accel, out=accel)  # PettingZoo convention: clip to the action Box
-    return np.maximum(accel, -max_accel, out=accel)
+    return check_accel(accel, agents, max_accel)
+
+
+def check_accel(accel: F64, agents: Sequence[str], max_accel: float) -> F64:
+    """Raise ValueError (naming the agent) on a non-finite row; clip (n, 2) in place, return it."""
+    if kernels.finite_clip(accel, max_accel):  # PettingZoo convention: clip to the action Box
+        return accel
+    i = int(np.argmax(~np.isfinite(accel).all(axis=1)))
+    raise ValueError(f"action of {agents[i]} is not finite: {accel[i]}")
 
 
 def observations(
@@ -100,20 +104,14 @@ def observations(
         targets: (n, 2) references the positions are reported against (None: the origin).
         geom: The step's geometry (its edges are the communication graph).
         k: Neighbour slots per robot; the nearest graph neighbours fill them, nearest first.
-        dense: K-nearest layout (see :func:`envs.neighbors.nearest_from_edges`).
+        dense: Unused (the compiled K-nearest of :mod:`envs.kernels` has one layout for the
+            dense and the cell-list paths); kept for callers.
         bounds: (low, high), each (4 + 5 k,), float32.
     """
-    n = state.shape[0]
-    kc = min(k, n - 1)
-    nbr, weight, valid = nearest_from_edges(n, geom.edges, geom.edge_weight, kc, dense=dense)
-    own = state if targets is None else state - np.pad(targets, ((0, 0), (0, 2)))
-    obs = np.zeros((n, 4 + SLOT * k))
-    obs[:, :4] = own
-    slots = obs[:, 4 : 4 + SLOT * kc].reshape(n, kc, SLOT)
-    rel = slots[:, :, :4]
-    np.subtract(own.take(nbr, axis=0), own[:, None, :], out=rel)
-    rel *= valid[:, :, None]
-    slots[:, :, 4] = weight
-    obs32 = obs.astype(np.float32)
-    np.maximum(obs32, bounds[0], out=obs32)  # cast first, then clip to the Box
-    return np.minimum(obs32, bounds[1], out=obs32)
+    if targets is None:
+        own = state
+    else:
+        own = state.copy()
+        own[:, :2] -= targets
+    e = geom.edges  # one compiled pass: K-nearest per robot, slots, cast, clip to the Box
+    return kernels.observations(own, e.i, e.j, e.dist, geom.edge_weight, k, *bounds)

@@ -14,6 +14,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from envs import kernels
+
 __all__ = [
     "Pairs",
     "edge_distances",
@@ -26,15 +28,6 @@ __all__ = [
 F64 = NDArray[np.float64]
 IdxArray = NDArray[np.intp]
 _LOOSE = 1.0 + 1e-9  # cells a hair larger than the radius: no pair is missed by rounding
-
-
-@lru_cache(maxsize=8)
-def _upper_mask(n: int) -> tuple[NDArray[np.bool_], IdxArray]:
-    """(n, n) strict upper-triangle mask and the (n²,) row of every flat index."""
-    mask = np.triu(np.ones((n, n), dtype=bool), k=1)
-    row = np.repeat(np.arange(n), n)
-    mask.flags.writeable = row.flags.writeable = False
-    return mask, row
 
 
 class Pairs(NamedTuple):
@@ -55,12 +48,8 @@ class Pairs(NamedTuple):
 
 def edge_distances(pos: F64, i: IdxArray, j: IdxArray) -> Pairs:
     """Offsets and distances of the pairs ``(i, j)`` of (n, 2) positions (the one formula)."""
-    x, y = pos[:, 0], pos[:, 1]
-    dx = x.take(j) - x.take(i)
-    dy = y.take(j) - y.take(i)
-    d2 = dx * dx
-    d2 += dy * dy
-    return Pairs(i, j, i * pos.shape[0] + j, dx, dy, d2, np.sqrt(d2))
+    dx, dy, d2, dist = kernels.pair_offsets(pos[:, 0].copy(), pos[:, 1].copy(), i, j)
+    return Pairs(i, j, i * pos.shape[0] + j, dx, dy, d2, dist)
 
 
 def lex_order(i: IdxArray, j: IdxArray, n: int) -> IdxArray:
@@ -71,19 +60,9 @@ def lex_order(i: IdxArray, j: IdxArray, n: int) -> IdxArray:
 
 
 def _dense_pairs(pos: F64, radius: float) -> Pairs:
-    n = pos.shape[0]
-    x, y = pos[:, 0], pos[:, 1]
-    dx = x[None, :] - x[:, None]  # (n, n): x_j − x_i at [i, j], the same bits as per pair
-    dy = y[None, :] - y[:, None]
-    d2 = dx * dx
-    d2 += dy * dy
-    mask = d2 < radius * radius
-    upper, row = _upper_mask(n)
-    mask &= upper
-    flat = mask.ravel().nonzero()[0]  # row-major: already sorted by (i, j)
-    i = row.take(flat)
-    e2 = d2.take(flat)
-    return Pairs(i, flat - i * n, flat, dx.take(flat), dy.take(flat), e2, np.sqrt(e2))
+    """All n² pairs in one compiled pass (the same offset formula as the cell list)."""
+    idx, geo = kernels.dense_pairs(pos[:, 0].copy(), pos[:, 1].copy(), radius * radius)
+    return Pairs(*idx, *geo)
 
 
 def _grid_pairs(pos: F64, radius: float) -> Pairs:

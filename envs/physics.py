@@ -17,6 +17,7 @@ from envs.config import SwarmConfig
 
 __all__ = ["World"]
 
+_FORCE = pmb.BodyFields.FORCE
 _READ_FIELDS = pmb.BodyFields.BODY_ID | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY
 
 
@@ -64,6 +65,8 @@ class World:
         self._robot_rows = np.zeros(0, dtype=np.intp)
         self._robot_of_row = np.zeros(0, dtype=np.intp)
         self._row_ids = np.zeros(0, dtype=np.uintp)
+        self._row_id_bytes = b""
+        self._identity = False  # buffer rows 0..n-1 hold robots 0..n-1 (slices, no gathers)
         self._forces = np.zeros(0, dtype=np.float64)
         self._state = np.zeros((self.n, 4), dtype=np.float64)
         self.read()
@@ -88,6 +91,11 @@ class World:
         self._robot_rows = np.flatnonzero(self._rows >= 0)  # buffer rows holding robots
         self._robot_of_row = self._rows[self._robot_rows]  # ... and the robot in each
         self._row_ids = ids.copy()
+        self._row_id_bytes = ids.tobytes()
+        ident = np.arange(self.n)
+        self._identity = np.array_equal(self._robot_rows, ident) and np.array_equal(
+            self._robot_of_row, ident
+        )
         self._forces = np.zeros(2 * ids.shape[0], dtype=np.float64)
         self._force_buf.set_float_buf(self._forces)
 
@@ -101,11 +109,14 @@ class World:
         buf = self._read_buf
         buf.clear()
         pmb.get_space_bodies(self.space, _READ_FIELDS, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        id_buf = buf.int_buf()
+        if bytes(id_buf) != self._row_id_bytes:  # bodies reordered (or first read): remap rows
+            self._map_rows(np.frombuffer(id_buf, dtype=np.uintp))
         rows = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
-        if ids.shape != self._rows.shape or not np.array_equal(ids, self._row_ids):
-            self._map_rows(ids)
-        self._state[self._robot_of_row] = rows[self._robot_rows]
+        if self._identity:
+            self._state[:] = rows[: self.n]
+        else:
+            self._state[self._robot_of_row] = rows[self._robot_rows]
         return self._state
 
     def step(self, accel: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -118,9 +129,19 @@ class World:
             (n, 4) state after the step, as :meth:`read`.
         """
         forces = self._forces.reshape(-1, 2)
-        forces[self._robot_rows] = self.config.robot_mass * accel[self._robot_of_row]
+        if self._identity:
+            np.multiply(self.config.robot_mass, accel, out=forces[: self.n])
+        else:
+            forces[self._robot_rows] = self.config.robot_mass * accel[self._robot_of_row]
+        space, buf, h, write, field = (
+            self.space,
+            self._force_buf,
+            self.substep_dt,
+            pmb.set_space_bodies,
+            _FORCE,
+        )
         for _ in range(self.config.substeps):
             # pymunk zeroes body forces after each step: rewrite them, in one batched call.
-            pmb.set_space_bodies(self.space, pmb.BodyFields.FORCE, self._force_buf)
-            self.space.step(self.substep_dt)
+            write(space, field, buf)
+            space.step(h)
         return self.read()

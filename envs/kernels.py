@@ -1,0 +1,396 @@
+"""Compiled (numba) per-step kernels: pair offsets, flocking weights, control law, observations.
+
+Every per-edge loop of an env step runs here, in one compiled call each, instead of as tens of
+small numpy operations. The arithmetic is plain IEEE double (no ``fastmath``: no reassociation,
+no fused multiply-add), so the dense and the cell-list searches, which both compute their pair
+offsets with :func:`pair_offsets`, stay bit-identical. Compiled once and cached on disk
+(``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "clip_to_f32",
+    "dense_pairs",
+    "finite_clip",
+    "flocking_accel",
+    "flocking_graph",
+    "flocking_observations",
+    "flocking_rewards",
+    "flocking_weights",
+    "observations",
+    "pair_offsets",
+]
+
+F64 = NDArray[np.float64]
+F32 = NDArray[np.float32]
+IdxArray = NDArray[np.intp]
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def _offset(x: F64, y: F64, a: int, b: int) -> tuple[float, float, float]:
+    """``(x_b − x_a, y_b − y_a, dx² + dy²)``: the one formula of every pair offset."""
+    dx = x[b] - x[a]
+    dy = y[b] - y[a]
+    d2 = dx * dx
+    d2 += dy * dy
+    return dx, dy, d2
+
+
+@_jit
+def pair_offsets(x: F64, y: F64, i: IdxArray, j: IdxArray) -> F64:
+    """(4, E) rows ``dx, dy, d2, dist`` of the pairs ``(i, j)``."""
+    m = i.shape[0]
+    out = np.empty((4, m))
+    for e in range(m):
+        dx, dy, d2 = _offset(x, y, i[e], j[e])
+        out[0, e] = dx
+        out[1, e] = dy
+        out[2, e] = d2
+        out[3, e] = math.sqrt(d2)
+    return out
+
+
+@_jit
+def _count_within(x: F64, y: F64, r2: float) -> int:
+    """Number of pairs ``i < j`` with ``d2 < r2``."""
+    n, m = x.shape[0], 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            if _offset(x, y, a, b)[2] < r2:
+                m += 1
+    return m
+
+
+@_jit
+def dense_pairs(x: F64, y: F64, r2: float) -> tuple[IdxArray, F64]:
+    """All pairs ``i < j`` with ``d2 < r2``, sorted by ``(i, j)``.
+
+    Returns (3, E) rows ``i, j, key = i n + j`` and (4, E) rows ``dx, dy, d2, dist``.
+    """
+    n = x.shape[0]
+    cap = _count_within(x, y, r2)  # exact-size output: no large fresh buffer to page in
+    idx = np.empty((3, cap), dtype=np.intp)
+    out = np.empty((4, cap))
+    e = 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            dx, dy, d2 = _offset(x, y, a, b)
+            if d2 < r2:
+                idx[0, e] = a
+                idx[1, e] = b
+                idx[2, e] = a * n + b
+                out[0, e] = dx
+                out[1, e] = dy
+                out[2, e] = d2
+                e += 1
+    for k in range(e):
+        out[3, k] = math.sqrt(out[2, k])
+    return idx[:, :e], out[:, :e]
+
+
+# Taylor coefficients of sin(x) / x in x² (highest first) up to x¹⁶: on |x| <= π/2 the first
+# omitted term is (π/2)¹⁹ / 19! < 5e-14 (the same roll-off as envs.graphs.bump on large arrays).
+_SIN = (
+    1.0 / 355687428096000.0,
+    -1.0 / 1307674368000.0,
+    1.0 / 6227020800.0,
+    -1.0 / 39916800.0,
+    1.0 / 362880.0,
+    -1.0 / 5040.0,
+    1.0 / 120.0,
+    -1.0 / 6.0,
+    1.0,
+)
+
+
+@_jit
+def _weight(d2: float, eps: float, inv_r_sigma: float, h: float) -> tuple[float, float]:
+    """σ-norm ``(sqrt(1 + ε d2) − 1) / ε`` of one pair and its bump weight ``ρ_h(σ / r_σ)``.
+
+    The roll-off ``(1 + cos(π t)) / 2`` is evaluated as ``(1 − sin(π (t − ½))) / 2`` with a
+    degree-17 odd polynomial (absolute error < 3e-14); plateau (1) and zero region are exact.
+    """
+    s = (math.sqrt(1.0 + eps * d2) - 1.0) * (1.0 / eps)
+    z = s * inv_r_sigma
+    t = (z - h) * (1.0 / (1.0 - h))
+    if t >= 1.0 or z < 0.0:
+        return s, 0.0
+    if t <= 0.0:
+        return s, 1.0
+    x = (t - 0.5) * math.pi
+    x2 = x * x
+    c0, c1, c2, c3, c4, c5, c6, c7, c8 = _SIN
+    poly = c0
+    poly = poly * x2 + c1
+    poly = poly * x2 + c2
+    poly = poly * x2 + c3
+    poly = poly * x2 + c4
+    poly = poly * x2 + c5
+    poly = poly * x2 + c6
+    poly = poly * x2 + c7
+    poly = poly * x2 + c8
+    return s, min(0.5 - 0.5 * (poly * x), 1.0)
+
+
+@_jit
+def flocking_weights(d2: F64, eps: float, inv_r_sigma: float, h: float) -> F64:
+    """(2, E) rows: σ-norms and bump weights of the squared lengths ``d2`` (see _weight)."""
+    m = d2.shape[0]
+    out = np.empty((2, m))
+    for e in range(m):
+        out[0, e], out[1, e] = _weight(d2[e], eps, inv_r_sigma, h)
+    return out
+
+
+@_jit
+def flocking_graph(
+    x: F64, y: F64, r2: float, eps: float, inv_r_sigma: float, h: float
+) -> tuple[IdxArray, F64]:
+    """:func:`dense_pairs` then :func:`flocking_weights`, keeping the edges with w > 0.
+
+    Returns (3, E) rows ``i, j, key`` and (6, E) rows ``dx, dy, d2, dist, sdist, w``.
+    """
+    n = x.shape[0]
+    cap = _count_within(x, y, r2)  # exact-size output: no large fresh buffer to page in
+    idx = np.empty((3, cap), dtype=np.intp)
+    out = np.empty((6, cap))
+    e = 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            dx, dy, d2 = _offset(x, y, a, b)
+            if d2 < r2:
+                idx[0, e] = a
+                idx[1, e] = b
+                out[0, e] = dx
+                out[1, e] = dy
+                out[2, e] = d2
+                e += 1
+    zeros = 0
+    for e in range(cap):
+        idx[2, e] = idx[0, e] * n + idx[1, e]
+        out[3, e] = math.sqrt(out[2, e])
+        out[4, e], out[5, e] = _weight(out[2, e], eps, inv_r_sigma, h)
+        zeros += out[5, e] == 0.0
+    if zeros == 0:
+        return idx, out
+    keep = out[5] > 0.0  # a roll-off weight can round to 0 just inside r
+    return idx[:, keep], out[:, keep]
+
+
+@_jit
+def flocking_accel(
+    pos: F64,
+    vel: F64,
+    i: IdxArray,
+    j: IdxArray,
+    dx: F64,
+    dy: F64,
+    w: F64,
+    sdist: F64,
+    params: F64,
+) -> F64:
+    """Olfati-Saber flocking per robot, summed over the edges.
+
+    ``params`` = (ε, d_σ, a, b, c1, c2, target_x, target_y).
+    """
+    eps, d_sigma, a, b = params[0], params[1], params[2], params[3]
+    c1, c2, tx, ty = params[4], params[5], params[6], params[7]
+    n, m = pos.shape[0], i.shape[0]
+    acc = np.empty((n, 2))
+    for r in range(n):
+        acc[r, 0] = -c1 * (pos[r, 0] - tx) - c2 * vel[r, 0]
+        acc[r, 1] = -c1 * (pos[r, 1] - ty) - c2 * vel[r, 1]
+    shift = abs(a - b) / math.sqrt(4.0 * a * b) if a * b > 0 else 0.0
+    coef = np.empty(m)
+    if a == b:  # the paper's case: φ(z) = a z / sqrt(1 + z²)
+        for e in range(m):
+            z = sdist[e] - d_sigma
+            coef[e] = w[e] * (a * z / math.sqrt(1.0 + z * z)) / (1.0 + eps * sdist[e])
+    else:
+        for e in range(m):
+            zc = sdist[e] - d_sigma + shift
+            phi = 0.5 * ((a + b) * zc / math.sqrt(1.0 + zc * zc) + (a - b))
+            coef[e] = w[e] * phi / (1.0 + eps * sdist[e])
+    for e in range(m):
+        p, q = i[e], j[e]
+        fx = coef[e] * dx[e] + w[e] * (vel[q, 0] - vel[p, 0])
+        fy = coef[e] * dy[e] + w[e] * (vel[q, 1] - vel[p, 1])
+        acc[p, 0] += fx
+        acc[p, 1] += fy
+        acc[q, 0] -= fx
+        acc[q, 1] -= fy
+    return acc
+
+
+@_jit
+def flocking_rewards(vel: F64, i: IdxArray, j: IdxArray, dist: F64, w: F64, d: float) -> F64:
+    """Minus the weighted mean of ``(‖q_ij‖ − d)² + ‖p_ij‖²`` per robot (−1 without edges)."""
+    n = vel.shape[0]
+    cost, deg = np.zeros(n), np.zeros(n)
+    for e in range(i.shape[0]):
+        p, q = i[e], j[e]
+        gap = dist[e] - d
+        dvx = vel[q, 0] - vel[p, 0]
+        dvy = vel[q, 1] - vel[p, 1]
+        c = w[e] * (gap * gap + dvx * dvx + dvy * dvy)
+        cost[p] += c
+        cost[q] += c
+        deg[p] += w[e]
+        deg[q] += w[e]
+    out = np.empty(n)
+    for r in range(n):
+        out[r] = -max(cost[r] / max(deg[r], 1e-12), 0.0) if deg[r] > 0 else -1.0
+    return out
+
+
+@_jit
+def observations(
+    own: F64,
+    i: IdxArray,
+    j: IdxArray,
+    dist: F64,
+    w: F64,
+    k: int,
+    low: F32,
+    high: F32,
+) -> F32:
+    """(n, 4 + 5 k) float32 observations (see :func:`envs.io.observations`), clipped.
+
+    Slots hold the k nearest graph neighbours, nearest first, ties to the lower index.
+    """
+    return _observations(own, own, i, j, dist, w, k, low, high, 0.0, False)[0]
+
+
+@_jit
+def flocking_observations(
+    own: F64,
+    vel: F64,
+    i: IdxArray,
+    j: IdxArray,
+    dist: F64,
+    w: F64,
+    k: int,
+    low: F32,
+    high: F32,
+    d: float,
+) -> tuple[F32, F64]:
+    """:func:`observations` and :func:`flocking_rewards` in one pass over the edges."""
+    return _observations(own, vel, i, j, dist, w, k, low, high, d, True)
+
+
+@_jit
+def _observations(
+    own: F64,
+    vel: F64,
+    i: IdxArray,
+    j: IdxArray,
+    dist: F64,
+    w: F64,
+    k: int,
+    low: F32,
+    high: F32,
+    d_reward: float,
+    rewards: bool,
+) -> tuple[F32, F64]:
+    n, m = own.shape[0], i.shape[0]
+    cost, deg = np.zeros(n if rewards else 0), np.zeros(n if rewards else 0)
+    kc = min(k, n - 1)
+    bd = np.full((n, kc), np.inf)  # per robot: slot distances, sorted (inf = empty) ...
+    bn = np.zeros((n, kc), dtype=np.intp)  # ... neighbour indices ...
+    be = np.zeros((n, kc), dtype=np.intp)  # ... and edges
+    for u in range(2 * m):  # each edge offered to both endpoints; order by (distance, index)
+        e = u if u < m else u - m
+        r, q = (i[e], j[e]) if u < m else (j[e], i[e])
+        d = dist[e]
+        if rewards and u < m:  # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²) and Σ_j a_ij
+            gap = d - d_reward
+            dvx = vel[q, 0] - vel[r, 0]
+            dvy = vel[q, 1] - vel[r, 1]
+            c = w[e] * (gap * gap + dvx * dvx + dvy * dvy)
+            cost[r] += c
+            cost[q] += c
+            deg[r] += w[e]
+            deg[q] += w[e]
+        last = bd[r, kc - 1]
+        if d > last or (d == last and q > bn[r, kc - 1]):
+            continue
+        s = kc - 1
+        while s > 0:
+            prev = bd[r, s - 1]
+            if prev < d or (prev == d and bn[r, s - 1] < q):
+                break
+            bd[r, s] = prev
+            bn[r, s] = bn[r, s - 1]
+            be[r, s] = be[r, s - 1]
+            s -= 1
+        bd[r, s] = d
+        bn[r, s] = q
+        be[r, s] = e
+    width = 4 + 5 * k
+    obs = np.zeros((n, width), dtype=np.float32)
+    for r in range(n):
+        for c in range(4):
+            obs[r, c] = own[r, c]
+        for t in range(kc):
+            if bd[r, t] == np.inf:
+                break
+            q = bn[r, t]
+            base = 4 + 5 * t
+            for c in range(4):
+                obs[r, base + c] = own[q, c] - own[r, c]
+            obs[r, base + 4] = w[be[r, t]]
+        for c in range(width):
+            v = obs[r, c]
+            if v < low[c]:
+                v = low[c]
+            if v > high[c]:
+                v = high[c]
+            obs[r, c] = v
+    rew = np.empty(n if rewards else 0)
+    for r in range(rew.shape[0]):
+        rew[r] = -max(cost[r] / max(deg[r], 1e-12), 0.0) if deg[r] > 0 else -1.0
+    return obs, rew
+
+
+@_jit
+def clip_to_f32(accel: F64, bound: float) -> F32:
+    """(n, 2) ``max(min(accel, bound), −bound)`` cast to float32 (NaN stays NaN)."""
+    n = accel.shape[0]
+    out = np.empty((n, 2), dtype=np.float32)
+    for r in range(n):
+        for c in range(2):
+            v = accel[r, c]
+            if v > bound:
+                v = bound
+            if v < -bound:
+                v = -bound
+            out[r, c] = v
+    return out
+
+
+@_jit
+def finite_clip(accel: F64, bound: float) -> bool:
+    """Clip (n, 2) ``accel`` to ±``bound`` in place if every entry is finite; else False."""
+    n = accel.shape[0]
+    for r in range(n):
+        for c in range(2):
+            if not math.isfinite(accel[r, c]):
+                return False
+    for r in range(n):
+        for c in range(2):
+            v = accel[r, c]
+            if v > bound:
+                v = bound
+            if v < -bound:
+                v = -bound
+            accel[r, c] = v
+    return True
