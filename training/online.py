@@ -126,9 +126,9 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     logger = logger if logger is not None else _open_logger(cfg, run_dir, progress.step)
     logger.log_config(to_dict(cfg))
     loop = _Loop(cfg, model, optimizer, device, heldout, logger, log, run_dir)
-    loop.average = average
+    loop.average, loop.progress, loop.solver_state = average, progress, solver_state
     try:
-        loop.run(progress, solver_state)
+        loop.run()
     finally:
         if own_logger:
             logger.close()
@@ -154,17 +154,17 @@ class _Loop:
         self.solver_state: SolverState | None = None
         self.average: GraphIdentifier | None = None
 
-    def run(self, progress: Progress, solver_state: SolverState | None) -> None:
+    def run(self) -> None:
+        """Train from ``self.progress`` (and its warm start) to ``cfg.steps`` updates."""
         cfg = self.cfg
-        self.progress = progress
         bar = tqdm(
             total=cfg.steps,
-            initial=progress.step,
+            initial=self.progress.step,
             disable=not cfg.progress,
             unit="upd",
             mininterval=0.5,  # a readable log when stdout is a file
         )
-        started, started_step = time.perf_counter(), progress.step
+        started, started_step = time.perf_counter(), self.progress.step
         team: list = []  # (env, policy) pairs, rebuilt when the robot count changes
         while self.progress.step < cfg.steps:
             rng = episode_rng(cfg.seed, self.progress.episode)
@@ -187,19 +187,18 @@ class _Loop:
                 t += 1
                 if not wins[0].ready or t <= skip:
                     continue
-                solver_state = self._update(team, wins, t, solver_state, bar, started, started_step)
-                self.solver_state = solver_state
+                self._update(team, wins, t, bar, started, started_step)
             if not wins[0].agents:  # the episode ended: the next one starts cold
                 self.progress = Progress(self.progress.step, self.progress.episode + 1, 0)
-                solver_state = self.solver_state = None
+                self.solver_state = None
         bar.close()
         for env, _ in team:
             env.close()
         if not self.last_eval or self.last_eval.get("step") != self.progress.step:
             self._evaluate()
-        self._checkpoint(self.solver_state)
+        self._checkpoint()
 
-    def _update(self, team, wins, t, solver_state, bar, started, started_step):
+    def _update(self, team, wins, t, bar, started, started_step) -> None:
         cfg = self.cfg
         for group in self.optimizer.param_groups:
             group["lr"] = cfg.lr_at(self.progress.step)
@@ -214,9 +213,10 @@ class _Loop:
             self.optimizer,
             states,
             target,
-            solver_state=solver_state,
+            solver_state=self.solver_state,
             grad_clip=cfg.grad_clip,
         )
+        self.solver_state = out.solver_state  # the next window's warm start
         if self.average is not None:
             update_average(self.average, self.model, cfg.ema_decay)
         step = self.progress.step + 1
@@ -248,17 +248,16 @@ class _Loop:
         if cfg.eval_every and step % cfg.eval_every == 0:
             self._evaluate()
         if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
-            self._checkpoint(out.solver_state)
-        return out.solver_state
+            self._checkpoint()
 
-    def _checkpoint(self, solver_state: SolverState | None) -> None:
+    def _checkpoint(self) -> None:
         save_training_state(
             self.run_dir,
             self.model,
             self.optimizer,
             self.progress,
             config=to_dict(self.cfg),
-            solver_state=solver_state,
+            solver_state=self.solver_state,
             average=self.average,
         )
 
