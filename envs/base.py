@@ -104,6 +104,9 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._cycles = 0
         # The last actions_from_array result: its float32 array and the row views it handed out.
         self._packed: tuple[F32, list[F32]] | None = None
+        # Per-step dicts of constant values, copied (a fresh dict each step) instead of rebuilt.
+        self._all_false = dict.fromkeys(self.possible_agents, False)
+        self._all_true = dict.fromkeys(self.possible_agents, True)
 
     def _build_spaces(self) -> None:
         spaces = build_spaces(self._config, self.possible_agents)
@@ -204,6 +207,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
             arr = kernels.clip_to_f32(np.ascontiguousarray(accel), acc)  # one compiled pass
         else:
             arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
+        return self._pack_actions(arr)
+
+    def _pack_actions(self, arr: F32) -> dict[str, F32]:
+        """``{agent: row view}`` of (n, 2) float32 actions already clipped to the Box."""
         rows = list(arr)
         self._packed = (arr, rows)
         return dict(zip(self.agents, rows, strict=False))  # agents: all robots or none
@@ -249,14 +256,16 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         if self._config.process_noise_std > 0:
             accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
         self._cycles += 1  # the new state's step index: faults are scheduled by it
-        geom = self._update(self._world.step(accel))
+        obs, rew_arr = self._advance(self._world.step(accel))
         live = self.agents
-        obs, rew_arr = self._observations_rewards(geom)
         rew = rew_arr.tolist()
         truncated = self._cycles >= self.max_cycles
         rewards = dict(zip(live, rew, strict=True))  # live: all robots, in index order
-        terms = dict.fromkeys(live, False)
-        truncs = dict.fromkeys(live, truncated)
+        if live == self.possible_agents:  # always, unless the caller edited env.agents
+            terms = self._all_false.copy()
+            truncs = (self._all_true if truncated else self._all_false).copy()
+        else:
+            terms, truncs = dict.fromkeys(live, False), dict.fromkeys(live, truncated)
         if truncated:
             self.agents = []
         return obs, rewards, terms, truncs, {a: {} for a in live}
@@ -289,8 +298,18 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
             and all(map(operator.is_, actions.values(), packed[1]))
             and list(actions) == agents
         ):  # the very row views of actions_from_array (edits to them show in its array)
-            return check_accel(packed[0].astype(np.float64), agents, acc)
+            accel = np.empty((len(agents), 2))
+            if kernels.widen_finite_clip(packed[0], acc, accel):  # one compiled pass
+                return accel
+            return check_accel(accel, agents, acc)  # raises, naming the agent
         return parse_actions(actions, agents, self.index, acc)
+
+    def _advance(self, state: F64) -> tuple[dict[str, F32], F64]:
+        """Update to the (n, 4) physics ``state``; return the observation dict and (n,) rewards.
+
+        A task may fuse the geometry, observations and rewards into one pass (same values).
+        """
+        return self._observations_rewards(self._update(state))
 
     def _update(self, state: F64) -> Geometry:
         self._state[:] = state

@@ -18,8 +18,10 @@ from envs.graphs import sigma_norm
 
 __all__ = [
     "action_function",
+    "flocking_actions_edges",
     "flocking_control",
     "flocking_control_edges",
+    "flocking_params",
     "formation_control",
     "formation_control_edges",
 ]
@@ -126,12 +128,34 @@ def flocking_control_edges(geom: Geometry, config: FlockingConfig) -> F64:
     """
     eps, w = config.epsilon, geom.edge_weight
     sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
-    d = config.desired_distance
-    d_sigma = (math.sqrt(1.0 + eps * d * d) - 1.0) / eps  # ‖d‖_σ
-    tx, ty = config.target
-    params = np.array((eps, d_sigma, config.a, config.b, config.c1, config.c2, tx, ty), float)
+    params = flocking_params(config)
     e = geom.edges  # gradient + consensus per edge (q_j − q_i, p_j − p_i), then navigation
     return kernels.flocking_accel(geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params)
+
+
+def flocking_params(config: FlockingConfig) -> F64:
+    """(8,) gains of :func:`envs.kernels.flocking_accel`: ε, ‖d‖_σ, a, b, c1, c2, target x, y."""
+    eps, d = config.epsilon, config.desired_distance
+    d_sigma = (math.sqrt(1.0 + eps * d * d) - 1.0) / eps  # ‖d‖_σ
+    tx, ty = config.target
+    return np.array((eps, d_sigma, config.a, config.b, config.c1, config.c2, tx, ty), float)
+
+
+def flocking_actions_edges(
+    geom: Geometry, config: FlockingConfig, params: F64 | None = None
+) -> NDArray[np.float32]:
+    """:func:`flocking_control_edges` clipped to ±``max_accel`` as float32, (n, 2), m/s².
+
+    One compiled call (the control law and the clip); ``params`` is
+    :func:`flocking_params` of ``config`` (computed when None).
+    """
+    eps, w = config.epsilon, geom.edge_weight
+    sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
+    params = flocking_params(config) if params is None else params
+    e = geom.edges
+    return kernels.flocking_actions(
+        geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params, config.max_accel
+    )
 
 
 def formation_control_edges(geom: Geometry, targets: F64, config: FormationConfig) -> F64:

@@ -126,6 +126,34 @@ class FlockingEnv(SwarmEnv):
             pairs, w, sdist = pairs.select(keep), w[keep], sdist[keep]
         return pairs, w, sdist
 
+    @override
+    def _advance(
+        self, state: NDArray[np.float64]
+    ) -> tuple[dict[str, NDArray[np.float32]], NDArray[np.float64]]:
+        cfg = self._config
+        if self._grid or cfg.link_drop_prob > 0 or self._faults.down_keys(self._cycles).size:
+            return super()._advance(state)  # faults act between the graph and the observations
+        # Fault-free all-pairs step: graph, observations and rewards in one compiled call (the
+        # same bits as _update + _observations_rewards).
+        self._state[:] = state
+        eps, r = cfg.epsilon, cfg.comm_radius
+        params = np.array(
+            (r * r, eps, eps / (math.sqrt(1.0 + eps * r * r) - 1.0), cfg.h, cfg.desired_distance)
+        )
+        idx, geo, pos, vel, obs, rew = kernels.flocking_step(
+            self._state, params, cfg.n_neighbors, self._obs_low, self._obs_high
+        )
+        for arr in (idx, geo, pos, vel):
+            arr.flags.writeable = False
+        i, j, key = idx
+        dx, dy, d2, dist, sdist, w = geo
+        pairs = Pairs(i, j, key, dx, dy, d2, dist)
+        self._nominal = (pairs, w, sdist)
+        self._pos_vel = (pos, vel)
+        self._keep = None
+        self._geom = Geometry(pos, vel, pairs, w, sdist)
+        return dict(zip(self.agents, obs, strict=False)), rew
+
     @property
     def _grid(self) -> bool:
         return self.n_robots > self._config.spatial_index_threshold

@@ -20,12 +20,15 @@ __all__ = [
     "dense_pairs",
     "finite_clip",
     "flocking_accel",
+    "flocking_actions",
     "flocking_graph",
     "flocking_observations",
     "flocking_rewards",
+    "flocking_step",
     "flocking_weights",
     "observations",
     "pair_offsets",
+    "widen_finite_clip",
 ]
 
 F64 = NDArray[np.float64]
@@ -142,12 +145,45 @@ def _weight(d2: float, eps: float, inv_r_sigma: float, h: float) -> tuple[float,
 
 
 @_jit
+def _weights_into(d2: F64, eps: float, inv_r_sigma: float, h: float, s: F64, w: F64) -> int:
+    """σ-norms into ``s`` and bump weights into ``w`` (each (E,)) of ``d2``; returns #(w == 0).
+
+    The same operations as :func:`_weight`, written without branches (the roll-off polynomial
+    is evaluated for every edge and selected) so the loop compiles to SIMD: same bits.
+    """
+    inv_eps = 1.0 / eps
+    inv_1mh = 1.0 / (1.0 - h)
+    c0, c1, c2, c3, c4, c5, c6, c7, c8 = _SIN
+    zeros = 0
+    for e in range(d2.shape[0]):
+        se = (math.sqrt(1.0 + eps * d2[e]) - 1.0) * inv_eps
+        z = se * inv_r_sigma
+        t = (z - h) * inv_1mh
+        x = (t - 0.5) * math.pi
+        x2 = x * x
+        poly = c0
+        poly = poly * x2 + c1
+        poly = poly * x2 + c2
+        poly = poly * x2 + c3
+        poly = poly * x2 + c4
+        poly = poly * x2 + c5
+        poly = poly * x2 + c6
+        poly = poly * x2 + c7
+        poly = poly * x2 + c8
+        roll = min(0.5 - 0.5 * (poly * x), 1.0)
+        we = 1.0 if t <= 0.0 else roll
+        we = 0.0 if (t >= 1.0) | (z < 0.0) else we
+        s[e] = se
+        w[e] = we
+        zeros += we == 0.0
+    return zeros
+
+
+@_jit
 def flocking_weights(d2: F64, eps: float, inv_r_sigma: float, h: float) -> F64:
     """(2, E) rows: σ-norms and bump weights of the squared lengths ``d2`` (see _weight)."""
-    m = d2.shape[0]
-    out = np.empty((2, m))
-    for e in range(m):
-        out[0, e], out[1, e] = _weight(d2[e], eps, inv_r_sigma, h)
+    out = np.empty((2, d2.shape[0]))
+    _weights_into(d2, eps, inv_r_sigma, h, out[0], out[1])
     return out
 
 
@@ -174,12 +210,10 @@ def flocking_graph(
                 out[1, e] = dy
                 out[2, e] = d2
                 e += 1
-    zeros = 0
     for e in range(cap):
         idx[2, e] = idx[0, e] * n + idx[1, e]
         out[3, e] = math.sqrt(out[2, e])
-        out[4, e], out[5, e] = _weight(out[2, e], eps, inv_r_sigma, h)
-        zeros += out[5, e] == 0.0
+    zeros = _weights_into(out[2], eps, inv_r_sigma, h, out[4], out[5])
     if zeros == 0:
         return idx, out
     keep = out[5] > 0.0  # a roll-off weight can round to 0 just inside r
@@ -220,15 +254,46 @@ def flocking_accel(
             zc = sdist[e] - d_sigma + shift
             phi = 0.5 * ((a + b) * zc / math.sqrt(1.0 + zc * zc) + (a - b))
             coef[e] = w[e] * phi / (1.0 + eps * sdist[e])
+    # Σ per robot in registers while consecutive edges share i (canonical lists are sorted by
+    # i): the same additions in the same order as one += per edge, so the same bits for any
+    # edge order, without a store-to-load chain through acc[p].
+    cur, ax, ay = -1, 0.0, 0.0
     for e in range(m):
         p, q = i[e], j[e]
+        if p != cur:
+            if cur >= 0:
+                acc[cur, 0], acc[cur, 1] = ax, ay
+            cur, ax, ay = p, acc[p, 0], acc[p, 1]
         fx = coef[e] * dx[e] + w[e] * (vel[q, 0] - vel[p, 0])
         fy = coef[e] * dy[e] + w[e] * (vel[q, 1] - vel[p, 1])
-        acc[p, 0] += fx
-        acc[p, 1] += fy
-        acc[q, 0] -= fx
-        acc[q, 1] -= fy
+        ax += fx
+        ay += fy
+        if q == cur:  # a self-pair (never in a canonical list)
+            ax -= fx
+            ay -= fy
+        else:
+            acc[q, 0] -= fx
+            acc[q, 1] -= fy
+    if cur >= 0:
+        acc[cur, 0], acc[cur, 1] = ax, ay
     return acc
+
+
+@_jit
+def flocking_actions(
+    pos: F64,
+    vel: F64,
+    i: IdxArray,
+    j: IdxArray,
+    dx: F64,
+    dy: F64,
+    w: F64,
+    sdist: F64,
+    params: F64,
+    bound: float,
+) -> F32:
+    """:func:`flocking_accel` then :func:`clip_to_f32` (the scripted policy's actions), (n, 2)."""
+    return clip_to_f32(flocking_accel(pos, vel, i, j, dx, dy, w, sdist, params), bound)
 
 
 @_jit
@@ -362,6 +427,165 @@ def _observations(
 
 
 @_jit
+def _edge_rewards(vel: F64, i: IdxArray, j: IdxArray, dist: F64, w: F64, d: float) -> F64:
+    """:func:`flocking_rewards`, summing each robot's run of consecutive ``i`` in registers.
+
+    The same additions in the same order as one += per edge (same bits for any edge order).
+    """
+    n = vel.shape[0]
+    cost, deg = np.zeros(n), np.zeros(n)
+    cur, cc, dc = -1, 0.0, 0.0
+    for e in range(i.shape[0]):
+        p, q = i[e], j[e]
+        if p != cur:
+            if cur >= 0:
+                cost[cur], deg[cur] = cc, dc
+            cur, cc, dc = p, cost[p], deg[p]
+        gap = dist[e] - d
+        dvx = vel[q, 0] - vel[p, 0]
+        dvy = vel[q, 1] - vel[p, 1]
+        c = w[e] * (gap * gap + dvx * dvx + dvy * dvy)
+        cc += c
+        dc += w[e]
+        if q == cur:  # a self-pair (never in a canonical list)
+            cc += c
+            dc += w[e]
+        else:
+            cost[q] += c
+            deg[q] += w[e]
+    if cur >= 0:
+        cost[cur], deg[cur] = cc, dc
+    out = np.empty(n)
+    for r in range(n):
+        out[r] = -max(cost[r] / max(deg[r], 1e-12), 0.0) if deg[r] > 0 else -1.0
+    return out
+
+
+@_jit
+def _sweep_observations(
+    x: F64,
+    y: F64,
+    own: F64,
+    k: int,
+    r2: float,
+    eps: float,
+    inv_r_sigma: float,
+    h: float,
+    low: F32,
+    high: F32,
+) -> F32:
+    """:func:`observations` of the fault-free flocking graph, found by a sweep along x.
+
+    The graph is every pair with ``d2 < r2`` and bump weight ``w > 0`` (as
+    :func:`flocking_graph`). Each robot walks the x-sorted robots away from itself, to the
+    right and then to the left, and stops each walk once ``|x_c − x_r|`` exceeds its k-th slot
+    distance: every robot further along has ``dist >= |dx| >`` that distance. The
+    slots hold the same k nearest, ordered by ``(distance, index)``, as the edge-list kernel
+    (the selection is a strict total order, so the visiting order does not matter), with the
+    same distance and weight bits (same formulas, same operand order).
+
+    Returns:
+        (n, 4 + 5 k) float32 observations, clipped to ``[low, high]``.
+    """
+    n = x.shape[0]
+    kc = min(k, n - 1)
+    width = 4 + 5 * k
+    order = np.argsort(x)
+    xs = x[order]
+    bd = np.empty(kc)  # this robot's slots: distances (inf = empty), sorted ...
+    bn = np.empty(kc, dtype=np.intp)  # ... neighbour indices ...
+    bw = np.empty(kc)  # ... and edge weights
+    obs = np.zeros((n, width), dtype=np.float32)
+    for p in range(n):
+        r = order[p]
+        xr = x[r]
+        for s in range(kc):
+            bd[s] = np.inf
+            bn[s] = 0
+            bw[s] = 0.0
+        for side in range(2):  # the robots right of r in x order, then those left of it
+            step = 1 if side == 0 else -1
+            at = p + step
+            while 0 <= at < n:
+                gap = (xs[at] - xr) * step
+                c = order[at]
+                at += step
+                last = bd[kc - 1]
+                # dist >= |dx| (sqrt(fl(dx²)) = |dx| unless dx² underflows): the rest of
+                # this side is at least as far in x, so none of it can enter the slots.
+                if gap > last and gap > 1e-150:
+                    break
+                a, b = (r, c) if r < c else (c, r)
+                d2 = _offset(x, y, a, b)[2]
+                if not d2 < r2:
+                    continue
+                d = math.sqrt(d2)
+                if d > last or (d == last and c > bn[kc - 1]):
+                    continue
+                we = _weight(d2, eps, inv_r_sigma, h)[1]
+                if not we > 0.0:  # not a graph edge (a roll-off weight rounded to 0)
+                    continue
+                s = kc - 1
+                while s > 0:
+                    prev = bd[s - 1]
+                    if prev < d or (prev == d and bn[s - 1] < c):
+                        break
+                    bd[s] = prev
+                    bn[s] = bn[s - 1]
+                    bw[s] = bw[s - 1]
+                    s -= 1
+                bd[s] = d
+                bn[s] = c
+                bw[s] = we
+        for t in range(4):
+            obs[r, t] = own[r, t]
+        for t in range(kc):
+            if bd[t] == np.inf:
+                break
+            q = bn[t]
+            base = 4 + 5 * t
+            for u in range(4):
+                obs[r, base + u] = own[q, u] - own[r, u]
+            obs[r, base + 4] = bw[t]
+        for t in range(width):
+            v = obs[r, t]
+            if v < low[t]:
+                v = low[t]
+            if v > high[t]:
+                v = high[t]
+            obs[r, t] = v
+    return obs
+
+
+@_jit
+def flocking_step(
+    state: F64, params: F64, k: int, low: F32, high: F32
+) -> tuple[IdxArray, F64, F64, F64, F32, F64]:
+    """One fault-free flocking env step after the physics, in one compiled call.
+
+    ``params`` = (r², ε, 1 / ‖r‖_σ, h, d): the graph of :func:`flocking_graph`, the
+    observations of :func:`observations` (by :func:`_sweep_observations`) and the rewards of
+    :func:`flocking_rewards`, bit for bit, from the (n, 4) ``state`` (x, y, vx, vy).
+
+    Returns:
+        (3, E) ``i, j, key``; (6, E) ``dx, dy, d2, dist, sdist, w``; (n, 2) positions and
+        (n, 2) velocities (fresh copies); (n, 4 + 5 k) float32 observations; (n,) rewards.
+    """
+    r2, eps, inv_r_sigma, h, d = params[0], params[1], params[2], params[3], params[4]
+    n = state.shape[0]
+    pos = np.empty((n, 2))
+    vel = np.empty((n, 2))
+    for r in range(n):
+        pos[r, 0], pos[r, 1] = state[r, 0], state[r, 1]
+        vel[r, 0], vel[r, 1] = state[r, 2], state[r, 3]
+    x, y = pos[:, 0].copy(), pos[:, 1].copy()
+    idx, geo = flocking_graph(x, y, r2, eps, inv_r_sigma, h)
+    rew = _edge_rewards(vel, idx[0], idx[1], geo[3], geo[5], d)
+    obs = _sweep_observations(x, y, state, k, r2, eps, inv_r_sigma, h, low, high)
+    return idx, geo, pos, vel, obs, rew
+
+
+@_jit
 def clip_to_f32(accel: F64, bound: float) -> F32:
     """(n, 2) ``max(min(accel, bound), −bound)`` cast to float32 (NaN stays NaN)."""
     n = accel.shape[0]
@@ -394,3 +618,12 @@ def finite_clip(accel: F64, bound: float) -> bool:
                 v = -bound
             accel[r, c] = v
     return True
+
+
+@_jit
+def widen_finite_clip(arr: F32, bound: float, out: F64) -> bool:
+    """Copy (n, 2) float32 ``arr`` into float64 ``out``, then :func:`finite_clip` it in place."""
+    for r in range(arr.shape[0]):
+        for c in range(2):
+            out[r, c] = arr[r, c]
+    return finite_clip(out, bound)

@@ -12,7 +12,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.controllers import flocking_control_edges, formation_control_edges
+from envs.config import FlockingConfig
+from envs.controllers import (
+    flocking_actions_edges,
+    flocking_params,
+    formation_control_edges,
+)
 from envs.flocking import FlockingEnv
 from envs.formation import FormationEnv
 
@@ -29,6 +34,10 @@ def _unwrap(env: Any, cls: type) -> Any:
 class FlockingPolicy:
     """The Olfati-Saber flocking controller with the env's :class:`envs.FlockingConfig`."""
 
+    def __init__(self) -> None:
+        self._config: FlockingConfig | None = None
+        self._params = np.zeros(8)
+
     def __call__(self, env: Any) -> dict[str, NDArray[np.float32]]:
         """Compute every live robot's acceleration.
 
@@ -39,8 +48,12 @@ class FlockingPolicy:
             ``{agent: (2,) float32 acceleration}`` in m/s².
         """
         base: FlockingEnv = _unwrap(env, FlockingEnv)
-        accel = flocking_control_edges(base.geometry, base.config)
-        return base.actions_from_array(accel)
+        cfg = base.config
+        if cfg is not self._config:  # the gains of this episode's config, computed once
+            self._config, self._params = cfg, flocking_params(cfg)
+        # The law and the clip in one compiled call: the same float32 rows as
+        # base.actions_from_array(flocking_control_edges(base.geometry, cfg)).
+        return base._pack_actions(flocking_actions_edges(base.geometry, cfg, self._params))
 
 
 class FormationPolicy:
