@@ -46,6 +46,19 @@ class IdentifierConfig:
     pairwise: ``φ(w_ij, Y_ij)``, a small MLP on the pair's log solver weight and log feature
     distance (:class:`identifier.model.PairwiseCalibration`), which can undo the per-robot
     cut-offs of the log-degree solution; ``calibration_components`` is then unused."""
+    standardize: bool = False
+    """Divide every window by its RMS deviation from the robots' window means before anything
+    else, so the model is unit-free (formation errors in cm and Gaussian signals in m look
+    alike). Off for flocking, where the interaction range is an absolute distance."""
+    precision: bool = False
+    """Add the second-order block (:func:`identifier.precision.spectral_precision`): the solver
+    sees ``Z_ij = Y_ij^p · exp(−κ·tanh(q̃_ij/q₀))`` with q̃ the spectral precision scores
+    normalised per window (:func:`identifier.precision.normalized_scores`) and κ, q₀ learned;
+    the pairwise calibration sees ``Y_ij · exp(−κ·tanh(q̃_ij/q₀))``. For long windows of a
+    noisy linear team (the formation protocols, d ≫ n); on short windows (a 10-step flocking
+    window) the block abstains (q̃ = 0)."""
+    precision_null_threshold: float = 8.0
+    """Width of the block's null-mode test (extra connected components), in sampling spreads."""
     solver_iterations: int = 500
     """Iteration cap K of Algorithm 1."""
     solver_tol: float = 1e-5
@@ -75,6 +88,24 @@ class IdentifierConfig:
         """The default with the pairwise calibration φ(w, Y): the online flocking default
         (docs/results.md: held-out F1@|E| 0.88 → 0.99 over the monotone calibration)."""
         return cls(calibration="pairwise")
+
+    @classmethod
+    def formation(cls) -> IdentifierConfig:
+        """Our formation configuration (``checkpoints/formation.pt``): the grown encoder without
+        attention (at d = 10⁴ samples the softmax over robots is the identity, and its sharpness
+        would change between training d and test d), wide per-state features, unit-free input,
+        the second-order spectral-precision block, learned distance power and the pairwise
+        calibration φ(w, Z); 300 solver iterations."""
+        return cls(
+            pre_layers=(2, 16, 16, 4),
+            attention=False,
+            post_layers=(4, 16, 4),
+            standardize=True,
+            precision=True,
+            calibration="pairwise",
+            solver_iterations=300,
+            grad_iterations=20,
+        )
 
     @classmethod
     def paper_formation(cls) -> IdentifierConfig:

@@ -13,6 +13,7 @@ from torch.nn import functional as F
 from identifier.config import IdentifierConfig
 from identifier.edges import check_finite
 from identifier.encoder import TrajectoryEncoder
+from identifier.precision import normalized_scores, spectral_precision
 from identifier.solver import SolverState, solve_graph
 from identifier.solver_knn import solve_graph_knn, to_dense
 
@@ -113,6 +114,15 @@ class GraphIdentifier(nn.Module):
             if p <= 1:
                 raise ValueError(f"distance_power must be > 1 or None, got {p}")
             self.raw_power = nn.Parameter(torch.log(torch.expm1(torch.tensor(p - 1.0))))
+        self.raw_precision_gain: nn.Parameter | None = None
+        self.raw_precision_scale: nn.Parameter | None = None
+        if self.config.precision:
+            thr = self.config.precision_null_threshold
+            if not thr > 0:
+                raise ValueError(f"precision_null_threshold must be > 0, got {thr}")
+            # κ = softplus(raw) starts at 4 (edges ~e⁻⁴ closer), q₀ = softplus(raw) at 0.5.
+            self.raw_precision_gain = nn.Parameter(torch.log(torch.expm1(torch.tensor(4.0))))
+            self.raw_precision_scale = nn.Parameter(torch.log(torch.expm1(torch.tensor(0.5))))
         k = self.config.calibration_components
         self.calibration: MonotoneCalibration | None = None
         self.pairwise: PairwiseCalibration | None = None
@@ -147,6 +157,17 @@ class GraphIdentifier(nn.Module):
         check_finite(states, "states")
         return states.to(next(self.parameters()).dtype)
 
+    def _precision_factor(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor | None:
+        """(B, n, n) ``exp(−κ·tanh(q̃/q₀))`` from the normalised precision scores q̃, or None."""
+        if self.raw_precision_gain is None or self.raw_precision_scale is None:
+            return None
+        q = normalized_scores(
+            spectral_precision(x, null_threshold=self.config.precision_null_threshold)
+        )
+        gain = F.softplus(self.raw_precision_gain)
+        scale = F.softplus(self.raw_precision_scale)
+        return torch.exp(-gain * torch.tanh(q.to(dtype) / scale))
+
     def identify(self, states: torch.Tensor, *, state: SolverState | None = None) -> Identification:
         """Identify graphs, returning α, β and the solver state as well.
 
@@ -159,11 +180,19 @@ class GraphIdentifier(nn.Module):
             An :class:`Identification`.
         """
         x = self._check(states)
+        if self.config.standardize:
+            dev = x - x.mean(dim=2, keepdim=True)
+            rms = dev.pow(2).mean(dim=(1, 2, 3), keepdim=True).sqrt()
+            x = x / rms.clamp_min(torch.finfo(x.dtype).tiny)
         _, feat_dist, alpha, beta = self.encoder(x)
         dist = feat_dist
         power = self.distance_power
         if power is not None:
             dist = dist.clamp_min(torch.finfo(dist.dtype).tiny) ** power
+        factor = self._precision_factor(x, dist.dtype)
+        if factor is not None:  # after the power, so κ alone sets the precision's leverage
+            dist = dist * factor
+            feat_dist = feat_dist * factor
         cfg = self.config
         start = None if state is None else state.restart()
         if cfg.solver_knn is not None and cfg.solver_knn < dist.shape[-1] - 1:

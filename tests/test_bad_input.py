@@ -16,7 +16,7 @@ import pytest
 import torch
 
 import envs
-from identifier import GraphIdentifier, solve_graph
+from identifier import GraphIdentifier, IdentifierConfig, solve_graph
 from identifier.checkpoint import load_checkpoint, save_checkpoint
 from training import cli
 from training.config import EpisodeConfig, OnlineConfig
@@ -196,6 +196,12 @@ CASES: list[Case] = [
     ("model empty batch", lambda t: _model(torch.zeros(0, 4, 10, 2)), ValueError, "empty|B = 0"),
     ("model one robot", lambda t: _model(torch.zeros(1, 1, 10, 2)), ValueError, "n = 1"),
     ("model state dim", lambda t: _model(torch.zeros(1, 4, 10, 3)), ValueError, "got 3"),
+    (
+        "model precision threshold <= 0",
+        lambda t: GraphIdentifier(IdentifierConfig(precision=True, precision_null_threshold=0.0)),
+        ValueError,
+        r"precision_null_threshold.*0\.0",
+    ),
     ("model NaN states", lambda t: _model(_nan_states()), ValueError, "states"),
     ("model not a tensor", lambda t: _model(np.zeros((1, 4, 10, 2))), ValueError, "ndarray"),
     # -- checkpoints and datasets ----------------------------------------------------------

@@ -31,16 +31,8 @@ from .step import train_step
 
 
 def formation_identifier() -> IdentifierConfig:
-    """Our formation configuration: the grown encoder without attention (at d = 10⁴ samples the
-    softmax over robots is the identity, and its sharpness would change between training d and
-    test d), wide per-state features, learned distance power and calibration."""
-    return IdentifierConfig(
-        pre_layers=(2, 16, 16, 4),
-        attention=False,
-        post_layers=(4, 16, 4),
-        solver_iterations=300,
-        grad_iterations=20,
-    )
+    """Our formation configuration, :meth:`IdentifierConfig.formation`."""
+    return IdentifierConfig.formation()
 
 
 @dataclass(frozen=True)
@@ -64,6 +56,11 @@ class GaussianTrainConfig:
     paper_train_iterations: int = 1
     """Paper recipe: solver iterations per update (1: the authors' depth-1 warm start; more:
     that many iterations from a cold start, the last 20 with gradient)."""
+    loss: Literal["paper", "relative"] = "relative"
+    """Ours: ``paper`` sums the paper's loss over pairs (large graphs dominate an update);
+    ``relative`` divides each graph's loss by its edge count max(|E|, 1), the empty graph's
+    l1_sum, so every graph counts alike and the loss is the protocol's "× empty" figure. The
+    paper recipe always uses ``paper``."""
     lr: float = 3e-3
     """Adam learning rate (paper recipe: 1e-3)."""
     grad_clip: float = 10.0
@@ -115,7 +112,19 @@ def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
             n = int(rng.integers(cfg.n_range[0], cfg.n_range[1] + 1))
             ps = rng.uniform(*cfg.p_range, size=cfg.batch_size).tolist()
             states, target = _batch(rng, n, ps, cfg.samples, cfg.sigma)
-        out = train_step(model, opt, states, target, solver_state=state, grad_clip=cfg.grad_clip)
+        weights = None
+        if not paper and cfg.loss == "relative":
+            edges = (target > 0).sum(dim=(1, 2)) / 2
+            weights = 1.0 / edges.clamp_min(1.0)
+        out = train_step(
+            model,
+            opt,
+            states,
+            target,
+            solver_state=state,
+            grad_clip=cfg.grad_clip,
+            item_weights=weights,
+        )
         state = out.solver_state if warm else None
         if step % 50 == 0 or step == cfg.steps - 1:
             el = time.perf_counter() - start

@@ -16,7 +16,7 @@ class StepOutput:
     """What one update produced (all tensors detached).
 
     Attributes:
-        loss: mean paper loss over the batch, before the update.
+        loss: mean (weighted) paper loss over the batch, before the update.
         adj_hat: (B, n, n) identified adjacency, before the update.
         alpha: (B,) solver α predicted by the encoder.
         beta: (B,) solver β predicted by the encoder.
@@ -41,6 +41,7 @@ def train_step(
     solver_state: SolverState | None = None,
     grad_clip: float = 0.0,
     after_backward: Callable[[], None] | None = None,
+    item_weights: torch.Tensor | None = None,
 ) -> StepOutput:
     """Identify ``states``, score against ``target`` with the paper's loss, take one step.
 
@@ -53,6 +54,8 @@ def train_step(
         grad_clip: clip the global gradient norm to this value (0 disables).
         after_backward: called after ``loss.backward()`` and before clipping, e.g. to
             all-reduce gradients across data-parallel processes (offline training).
+        item_weights: optional (B,) weights of the items' losses (e.g. 1/|E| to score each
+            graph relative to the empty graph); the loss is then ``mean(weights · loss)``.
 
     Raises:
         FloatingPointError: if the loss is not finite; the parameters are left untouched.
@@ -60,7 +63,15 @@ def train_step(
     model.train()
     optimizer.zero_grad(set_to_none=True)
     out = model.identify(states, state=solver_state)
-    loss = paper_loss(out.adj, target).mean()
+    per_item = paper_loss(out.adj, target)
+    if item_weights is not None:
+        if item_weights.shape != per_item.shape:
+            raise ValueError(
+                f"item_weights must have shape {tuple(per_item.shape)}, "
+                f"got {tuple(item_weights.shape)}"
+            )
+        per_item = per_item * item_weights.to(per_item.dtype)
+    loss = per_item.mean()
     if not torch.isfinite(loss):
         raise FloatingPointError(f"non-finite training loss {loss.item()!r}; update skipped")
     loss.backward()
