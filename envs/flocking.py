@@ -76,6 +76,9 @@ class FlockingEnv(SwarmEnv):
     ) -> None:
         config = make_config(FlockingConfig, config_overrides)
         super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
+        # Last step's K nearest per robot: where the compiled K-nearest search starts looking
+        # (a hint only; the observations do not depend on it).
+        self._seeds = np.full((n_robots, config.n_neighbors), -1, dtype=np.intp)
 
     @property
     @override
@@ -140,8 +143,11 @@ class FlockingEnv(SwarmEnv):
         params = np.array(
             (r * r, eps, eps / (math.sqrt(1.0 + eps * r * r) - 1.0), cfg.h, cfg.desired_distance)
         )
+        k = cfg.n_neighbors
+        if self._seeds.shape != (self.n_robots, k):
+            self._seeds = np.full((self.n_robots, k), -1, dtype=np.intp)
         idx, geo, pos, vel, obs, rew = kernels.flocking_step(
-            self._state, params, cfg.n_neighbors, self._obs_low, self._obs_high
+            self._state, params, k, self._obs_low, self._obs_high, self._seeds
         )
         for arr in (idx, geo, pos, vel):
             arr.flags.writeable = False

@@ -145,34 +145,40 @@ def _weight(d2: float, eps: float, inv_r_sigma: float, h: float) -> tuple[float,
 
 
 @_jit
+def _bump(d2: float, eps: float, inv_r_sigma: float, h: float) -> tuple[float, float]:
+    """:func:`_weight` without branches (the polynomial is evaluated and selected): same bits.
+
+    Vectorises in a loop over edges, and keeps independent calls overlapped.
+    """
+    s = (math.sqrt(1.0 + eps * d2) - 1.0) * (1.0 / eps)
+    z = s * inv_r_sigma
+    t = (z - h) * (1.0 / (1.0 - h))
+    x = (t - 0.5) * math.pi
+    x2 = x * x
+    c0, c1, c2, c3, c4, c5, c6, c7, c8 = _SIN
+    poly = c0
+    poly = poly * x2 + c1
+    poly = poly * x2 + c2
+    poly = poly * x2 + c3
+    poly = poly * x2 + c4
+    poly = poly * x2 + c5
+    poly = poly * x2 + c6
+    poly = poly * x2 + c7
+    poly = poly * x2 + c8
+    roll = min(0.5 - 0.5 * (poly * x), 1.0)
+    w = 1.0 if t <= 0.0 else roll
+    return s, 0.0 if (t >= 1.0) | (z < 0.0) else w
+
+
+@_jit
 def _weights_into(d2: F64, eps: float, inv_r_sigma: float, h: float, s: F64, w: F64) -> int:
     """σ-norms into ``s`` and bump weights into ``w`` (each (E,)) of ``d2``; returns #(w == 0).
 
-    The same operations as :func:`_weight`, written without branches (the roll-off polynomial
-    is evaluated for every edge and selected) so the loop compiles to SIMD: same bits.
+    :func:`_bump` per edge: the loop compiles to SIMD, with the bits of :func:`_weight`.
     """
-    inv_eps = 1.0 / eps
-    inv_1mh = 1.0 / (1.0 - h)
-    c0, c1, c2, c3, c4, c5, c6, c7, c8 = _SIN
     zeros = 0
     for e in range(d2.shape[0]):
-        se = (math.sqrt(1.0 + eps * d2[e]) - 1.0) * inv_eps
-        z = se * inv_r_sigma
-        t = (z - h) * inv_1mh
-        x = (t - 0.5) * math.pi
-        x2 = x * x
-        poly = c0
-        poly = poly * x2 + c1
-        poly = poly * x2 + c2
-        poly = poly * x2 + c3
-        poly = poly * x2 + c4
-        poly = poly * x2 + c5
-        poly = poly * x2 + c6
-        poly = poly * x2 + c7
-        poly = poly * x2 + c8
-        roll = min(0.5 - 0.5 * (poly * x), 1.0)
-        we = 1.0 if t <= 0.0 else roll
-        we = 0.0 if (t >= 1.0) | (z < 0.0) else we
+        se, we = _bump(d2[e], eps, inv_r_sigma, h)
         s[e] = se
         w[e] = we
         zeros += we == 0.0
@@ -332,7 +338,8 @@ def observations(
 
     Slots hold the k nearest graph neighbours, nearest first, ties to the lower index.
     """
-    return _observations(own, own, i, j, dist, w, k, low, high, 0.0, False)[0]
+    none = np.zeros((0, 0), dtype=np.intp)
+    return _observations(own, own, i, j, dist, w, k, low, high, 0.0, False, none)[0]
 
 
 @_jit
@@ -349,7 +356,8 @@ def flocking_observations(
     d: float,
 ) -> tuple[F32, F64]:
     """:func:`observations` and :func:`flocking_rewards` in one pass over the edges."""
-    return _observations(own, vel, i, j, dist, w, k, low, high, d, True)
+    none = np.zeros((0, 0), dtype=np.intp)
+    return _observations(own, vel, i, j, dist, w, k, low, high, d, True, none)
 
 
 @_jit
@@ -365,6 +373,7 @@ def _observations(
     high: F32,
     d_reward: float,
     rewards: bool,
+    seeds: IdxArray,
 ) -> tuple[F32, F64]:
     n, m = own.shape[0], i.shape[0]
     cost, deg = np.zeros(n if rewards else 0), np.zeros(n if rewards else 0)
@@ -400,6 +409,9 @@ def _observations(
         bd[r, s] = d
         bn[r, s] = q
         be[r, s] = e
+    for r in range(seeds.shape[0]):  # the slot neighbours, as _sweep_observations leaves them
+        for t in range(seeds.shape[1]):
+            seeds[r, t] = bn[r, t] if t < kc and bd[r, t] != np.inf else -1
     width = 4 + 5 * k
     obs = np.zeros((n, width), dtype=np.float32)
     for r in range(n):
@@ -473,70 +485,110 @@ def _sweep_observations(
     h: float,
     low: F32,
     high: F32,
+    seeds: IdxArray,
 ) -> F32:
     """:func:`observations` of the fault-free flocking graph, found by a sweep along x.
 
     The graph is every pair with ``d2 < r2`` and bump weight ``w > 0`` (as
     :func:`flocking_graph`). Each robot walks the x-sorted robots away from itself, to the
     right and then to the left, and stops each walk once ``|x_c − x_r|`` exceeds its k-th slot
-    distance: every robot further along has ``dist >= |dx| >`` that distance. The
-    slots hold the same k nearest, ordered by ``(distance, index)``, as the edge-list kernel
-    (the selection is a strict total order, so the visiting order does not matter), with the
-    same distance and weight bits (same formulas, same operand order).
+    distance: every robot further along has ``dist >= |dx| >`` that distance (and a robot with
+    ``|dy|`` beyond it is skipped); or once ``dx² >= r2``: ``d2 >= dx²`` (rounding is monotone),
+    so no robot further along is an edge. The slots hold the same k nearest, ordered by
+    ``(distance, index)``, as the edge-list kernel (the selection is a strict total order, so
+    the visiting order does not matter), with the same distance and weight bits: ``d2`` is
+    ``dx² + dy²`` of the same coordinate differences (their sign does not change a square).
+
+    ``seeds`` (n, s) holds candidate neighbours per robot (any ints; -1 = none), offered first
+    so the walks stop early; the kernel overwrites it with this step's slot neighbours (-1 for
+    empty slots): pass it back next step. The result does not depend on it.
 
     Returns:
         (n, 4 + 5 k) float32 observations, clipped to ``[low, high]``.
     """
-    n = x.shape[0]
+    n, n_seeds = x.shape[0], seeds.shape[1]
     kc = min(k, n - 1)
     width = 4 + 5 * k
     order = np.argsort(x)
     xs = x[order]
+    ys = y[order]
+    tiny = 1e-150  # below this dx² may underflow, and dist >= |dx| may fail
     bd = np.empty(kc)  # this robot's slots: distances (inf = empty), sorted ...
     bn = np.empty(kc, dtype=np.intp)  # ... neighbour indices ...
+    bq = np.empty(kc)  # ... squared distances ...
     bw = np.empty(kc)  # ... and edge weights
+    seen = np.full(n, -1, dtype=np.intp)  # seen[c] == r: c already offered to r
     obs = np.zeros((n, width), dtype=np.float32)
+    # One loop body for every candidate (no helper taking the slot arrays: an array argument
+    # costs a reference-count round trip per call).
     for p in range(n):
         r = order[p]
-        xr = x[r]
-        for s in range(kc):
-            bd[s] = np.inf
-            bn[s] = 0
-            bw[s] = 0.0
-        for side in range(2):  # the robots right of r in x order, then those left of it
-            step = 1 if side == 0 else -1
-            at = p + step
-            while 0 <= at < n:
-                gap = (xs[at] - xr) * step
-                c = order[at]
-                at += step
-                last = bd[kc - 1]
-                # dist >= |dx| (sqrt(fl(dx²)) = |dx| unless dx² underflows): the rest of
-                # this side is at least as far in x, so none of it can enter the slots.
-                if gap > last and gap > 1e-150:
-                    break
-                a, b = (r, c) if r < c else (c, r)
-                d2 = _offset(x, y, a, b)[2]
-                if not d2 < r2:
-                    continue
-                d = math.sqrt(d2)
-                if d > last or (d == last and c > bn[kc - 1]):
-                    continue
-                we = _weight(d2, eps, inv_r_sigma, h)[1]
-                if not we > 0.0:  # not a graph edge (a roll-off weight rounded to 0)
-                    continue
-                s = kc - 1
-                while s > 0:
-                    prev = bd[s - 1]
-                    if prev < d or (prev == d and bn[s - 1] < c):
-                        break
-                    bd[s] = prev
-                    bn[s] = bn[s - 1]
-                    bw[s] = bw[s - 1]
-                    s -= 1
-                bd[s] = d
-                bn[s] = c
-                bw[s] = we
+        xr, yr = x[r], y[r]
+        for exact in (False, True):
+            # exact = False: seeds, then the pruned walks, every pair with d2 < r2 taken as an
+            # edge. If a chosen pair then has weight 0 (a roll-off weight rounded to 0 just
+            # inside r: not an edge), exact = True selects again over all robots, edges only.
+            for t in range(kc):
+                bd[t] = np.inf
+                bn[t] = 0
+                bq[t] = 0.0
+            last = np.inf
+            for phase in range(3):  # the seeds, the robots right of r in x, those left of it
+                step = 1 if phase == 1 else -1
+                at = 0 if phase == 0 else p + step
+                while True:
+                    if phase == 0:
+                        if exact or at >= n_seeds:
+                            break
+                        c = seeds[r, at]
+                        at += 1
+                        if c < 0 or c >= n or c == r or seen[c] == r:
+                            continue
+                        seen[c] = r
+                        dx = x[c] - xr
+                        dy = y[c] - yr
+                    else:
+                        if at < 0 or at >= n:
+                            break
+                        dx = xs[at] - xr
+                        gap = dx * step
+                        if gap * gap >= r2 or (gap > last and gap > tiny and not exact):
+                            break  # the rest of this side is at least as far in x
+                        dy = ys[at] - yr
+                        c = order[at]
+                        at += step
+                        if not exact and ((abs(dy) > last and abs(dy) > tiny) or seen[c] == r):
+                            continue
+                    d2 = dx * dx
+                    d2 += dy * dy
+                    if not d2 < r2:
+                        continue
+                    d = math.sqrt(d2)
+                    if d > last or (d == last and c > bn[kc - 1]):
+                        continue
+                    if exact and not _weight(d2, eps, inv_r_sigma, h)[1] > 0.0:
+                        continue
+                    s = kc - 1
+                    while s > 0:
+                        prev = bd[s - 1]
+                        if prev < d or (prev == d and bn[s - 1] < c):
+                            break
+                        bd[s] = prev
+                        bn[s] = bn[s - 1]
+                        bq[s] = bq[s - 1]
+                        s -= 1
+                    bd[s] = d
+                    bn[s] = c
+                    bq[s] = d2
+                    last = bd[kc - 1]
+            edges_only = True  # the slots' weights, off the search's critical path
+            for t in range(kc):
+                bw[t] = _weight(bq[t], eps, inv_r_sigma, h)[1] if bd[t] != np.inf else 0.0
+                edges_only &= bw[t] > 0.0 or bd[t] == np.inf
+            if edges_only:
+                break
+        for t in range(seeds.shape[1]):
+            seeds[r, t] = bn[t] if t < kc and bd[t] != np.inf else -1
         for t in range(4):
             obs[r, t] = own[r, t]
         for t in range(kc):
@@ -559,13 +611,16 @@ def _sweep_observations(
 
 @_jit
 def flocking_step(
-    state: F64, params: F64, k: int, low: F32, high: F32
+    state: F64, params: F64, k: int, low: F32, high: F32, seeds: IdxArray
 ) -> tuple[IdxArray, F64, F64, F64, F32, F64]:
     """One fault-free flocking env step after the physics, in one compiled call.
 
     ``params`` = (r², ε, 1 / ‖r‖_σ, h, d): the graph of :func:`flocking_graph`, the
     observations of :func:`observations` (by :func:`_sweep_observations`) and the rewards of
-    :func:`flocking_rewards`, bit for bit, from the (n, 4) ``state`` (x, y, vx, vy).
+    :func:`flocking_rewards`, bit for bit, from the (n, 4) ``state`` (x, y, vx, vy). The
+    K-nearest search offers every edge to both ends on a sparse graph (mean degree < 24) and
+    runs the x sweep on a dense one (both give the same slots).
+    ``seeds``: the (n, s) scratch of :func:`_sweep_observations` (updated in place).
 
     Returns:
         (3, E) ``i, j, key``; (6, E) ``dx, dy, d2, dist, sdist, w``; (n, 2) positions and
@@ -580,8 +635,12 @@ def flocking_step(
         vel[r, 0], vel[r, 1] = state[r, 2], state[r, 3]
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
     idx, geo = flocking_graph(x, y, r2, eps, inv_r_sigma, h)
-    rew = _edge_rewards(vel, idx[0], idx[1], geo[3], geo[5], d)
-    obs = _sweep_observations(x, y, state, k, r2, eps, inv_r_sigma, h, low, high)
+    i, j, dist, w = idx[0], idx[1], geo[3], geo[5]
+    if i.shape[0] < 12 * n:  # sparse graph: offering each edge is cheaper than the sweep
+        obs, rew = _observations(state, vel, i, j, dist, w, k, low, high, d, True, seeds)
+    else:
+        rew = _edge_rewards(vel, i, j, dist, w, d)
+        obs = _sweep_observations(x, y, state, k, r2, eps, inv_r_sigma, h, low, high, seeds)
     return idx, geo, pos, vel, obs, rew
 
 
