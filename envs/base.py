@@ -104,9 +104,11 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._cycles = 0
         # The last actions_from_array result: its float32 array and the row views it handed out.
         self._packed: tuple[F32, list[F32]] | None = None
-        # Per-step dicts of constant values, copied (a fresh dict each step) instead of rebuilt.
+        # Per-step dicts copied from templates (a fresh dict each step, presized, keys in order)
+        # instead of rebuilt: the constant terminations/truncations, and the keys alone.
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
+        self._keys: dict[str, Any] = dict.fromkeys(self.possible_agents)
 
     def _build_spaces(self) -> None:
         spaces = build_spaces(self._config, self.possible_agents)
@@ -250,21 +252,35 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, F32], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
-        if self._world is None:
+        world = self._world
+        if world is None:
             raise RuntimeError("call reset() before step()")
-        accel = self._parse_actions(actions)
-        if self._config.process_noise_std > 0:
-            accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
-        self._cycles += 1  # the new state's step index: faults are scheduled by it
-        obs, rew_arr = self._advance(self._world.step(accel))
+        forces = world.robot_forces() if self._config.process_noise_std == 0 else None
+        if forces is not None and self._from_packed(actions):
+            # actions_from_array's rows, no noise: clip and scale into the force buffer in one
+            # compiled pass (the same bits as _parse_actions, then World.step's multiply).
+            packed = self._packed[0]  # type: ignore[index]
+            cfg = self._config
+            if not kernels.forces_from_f32(packed, cfg.max_accel, cfg.robot_mass, forces):
+                check_accel(packed.astype(np.float64), self.possible_agents, cfg.max_accel)
+            self._cycles += 1  # the new state's step index: faults are scheduled by it
+            obs, rew_arr = self._advance(world.advance())
+        else:
+            accel = self._parse_actions(actions)
+            if self._config.process_noise_std > 0:
+                accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
+            self._cycles += 1
+            obs, rew_arr = self._advance(world.step(accel))
         live = self.agents
         rew = rew_arr.tolist()
         truncated = self._cycles >= self.max_cycles
-        rewards = dict(zip(live, rew, strict=True))  # live: all robots, in index order
         if live == self.possible_agents:  # always, unless the caller edited env.agents
+            rewards: dict[str, float] = self._keys.copy()
+            rewards.update(zip(live, rew, strict=True))
             terms = self._all_false.copy()
             truncs = (self._all_true if truncated else self._all_false).copy()
         else:
+            rewards = dict(zip(live, rew, strict=True))
             terms, truncs = dict.fromkeys(live, False), dict.fromkeys(live, truncated)
         if truncated:
             self.agents = []
@@ -290,14 +306,22 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._world = None
 
     # ----- internals --------------------------------------------------------------------------
-    def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
-        packed, agents, acc = self._packed, self.possible_agents, self._config.max_accel
-        if (
+    def _from_packed(self, actions: Mapping[str, Any]) -> bool:
+        """Whether ``actions`` holds the very row views of the last actions_from_array call.
+
+        Edits to those rows show in its array, so the array is the actions.
+        """
+        packed, agents = self._packed, self.possible_agents
+        return (
             packed is not None
             and len(actions) == len(packed[1]) == len(agents)
             and all(map(operator.is_, actions.values(), packed[1]))
             and list(actions) == agents
-        ):  # the very row views of actions_from_array (edits to them show in its array)
+        )
+
+    def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
+        packed, agents, acc = self._packed, self.possible_agents, self._config.max_accel
+        if packed is not None and self._from_packed(actions):
             accel = np.empty((len(agents), 2))
             if kernels.widen_finite_clip(packed[0], acc, accel):  # one compiled pass
                 return accel

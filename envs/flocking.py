@@ -79,6 +79,10 @@ class FlockingEnv(SwarmEnv):
         # Last step's K nearest per robot: where the compiled K-nearest search starts looking
         # (a hint only; the observations do not depend on it).
         self._seeds = np.full((n_robots, config.n_neighbors), -1, dtype=np.intp)
+        self._step_config: FlockingConfig | None = None
+        self._step_params = np.zeros(5)  # (r², ε, 1 / ‖r‖_σ, h, d) of _step_config
+        # The fused step's geometry and the (3, E) / (6, E) arrays its edge rows are views of.
+        self._fused: tuple[Geometry, NDArray[np.intp], NDArray[np.float64]] | None = None
 
     @property
     @override
@@ -138,27 +142,37 @@ class FlockingEnv(SwarmEnv):
             return super()._advance(state)  # faults act between the graph and the observations
         # Fault-free all-pairs step: graph, observations and rewards in one compiled call (the
         # same bits as _update + _observations_rewards).
-        self._state[:] = state
-        eps, r = cfg.epsilon, cfg.comm_radius
-        params = np.array(
-            (r * r, eps, eps / (math.sqrt(1.0 + eps * r * r) - 1.0), cfg.h, cfg.desired_distance)
-        )
-        k = cfg.n_neighbors
-        if self._seeds.shape != (self.n_robots, k):
-            self._seeds = np.full((self.n_robots, k), -1, dtype=np.intp)
+        if cfg is not self._step_config:  # this episode's kernel parameters, computed once
+            eps, r = cfg.epsilon, cfg.comm_radius
+            inv_r_sigma = eps / (math.sqrt(1.0 + eps * r * r) - 1.0)
+            self._step_params = np.array((r * r, eps, inv_r_sigma, cfg.h, cfg.desired_distance))
+            self._step_config = cfg
+            self._seeds = np.full((self.n_robots, cfg.n_neighbors), -1, dtype=np.intp)
         idx, geo, pos, vel, obs, rew = kernels.flocking_step(
-            self._state, params, k, self._obs_low, self._obs_high, self._seeds
+            state,
+            self._state,
+            self._step_params,
+            cfg.n_neighbors,
+            self._obs_low,
+            self._obs_high,
+            self._seeds,
         )
         for arr in (idx, geo, pos, vel):
-            arr.flags.writeable = False
+            arr.setflags(write=False)
         i, j, key = idx
         dx, dy, d2, dist, sdist, w = geo
         pairs = Pairs(i, j, key, dx, dy, d2, dist)
         self._nominal = (pairs, w, sdist)
         self._pos_vel = (pos, vel)
         self._keep = None
-        self._geom = Geometry(pos, vel, pairs, w, sdist)
-        return dict(zip(self.agents, obs, strict=False)), rew
+        self._geom = geom = Geometry(pos, vel, pairs, w, sdist)
+        self._fused = (geom, idx, geo)
+        agents = self.agents
+        if agents == self.possible_agents:  # always, unless the caller edited env.agents
+            out: dict[str, NDArray[np.float32]] = self._keys.copy()
+            out.update(zip(agents, obs, strict=True))
+            return out, rew
+        return dict(zip(agents, obs, strict=False)), rew
 
     @property
     def _grid(self) -> bool:

@@ -25,7 +25,9 @@ __all__ = [
     "flocking_observations",
     "flocking_rewards",
     "flocking_step",
+    "flocking_step_actions",
     "flocking_weights",
+    "forces_from_f32",
     "observations",
     "pair_offsets",
     "widen_finite_clip",
@@ -300,6 +302,14 @@ def flocking_actions(
 ) -> F32:
     """:func:`flocking_accel` then :func:`clip_to_f32` (the scripted policy's actions), (n, 2)."""
     return clip_to_f32(flocking_accel(pos, vel, i, j, dx, dy, w, sdist, params), bound)
+
+
+@_jit
+def flocking_step_actions(
+    pos: F64, vel: F64, idx: IdxArray, geo: F64, params: F64, bound: float
+) -> F32:
+    """:func:`flocking_actions` on the (3, E) / (6, E) outputs of :func:`flocking_step`."""
+    return flocking_actions(pos, vel, idx[0], idx[1], geo[0], geo[1], geo[5], geo[4], params, bound)
 
 
 @_jit
@@ -611,13 +621,14 @@ def _sweep_observations(
 
 @_jit
 def flocking_step(
-    state: F64, params: F64, k: int, low: F32, high: F32, seeds: IdxArray
+    state: F64, own: F64, params: F64, k: int, low: F32, high: F32, seeds: IdxArray
 ) -> tuple[IdxArray, F64, F64, F64, F32, F64]:
     """One fault-free flocking env step after the physics, in one compiled call.
 
     ``params`` = (r², ε, 1 / ‖r‖_σ, h, d): the graph of :func:`flocking_graph`, the
     observations of :func:`observations` (by :func:`_sweep_observations`) and the rewards of
-    :func:`flocking_rewards`, bit for bit, from the (n, 4) ``state`` (x, y, vx, vy). The
+    :func:`flocking_rewards`, bit for bit, from the (n, 4) ``state`` (x, y, vx, vy), which
+    is first copied into the (n, 4) ``own`` (the env's state array, read by the slots). The
     K-nearest search offers every edge to both ends on a sparse graph (mean degree < 24) and
     runs the x sweep on a dense one (both give the same slots).
     ``seeds``: the (n, s) scratch of :func:`_sweep_observations` (updated in place).
@@ -631,8 +642,11 @@ def flocking_step(
     pos = np.empty((n, 2))
     vel = np.empty((n, 2))
     for r in range(n):
+        for c in range(4):
+            own[r, c] = state[r, c]
         pos[r, 0], pos[r, 1] = state[r, 0], state[r, 1]
         vel[r, 0], vel[r, 1] = state[r, 2], state[r, 3]
+    state = own
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
     idx, geo = flocking_graph(x, y, r2, eps, inv_r_sigma, h)
     i, j, dist, w = idx[0], idx[1], geo[3], geo[5]
@@ -686,3 +700,26 @@ def widen_finite_clip(arr: F32, bound: float, out: F64) -> bool:
         for c in range(2):
             out[r, c] = arr[r, c]
     return finite_clip(out, bound)
+
+
+@_jit
+def forces_from_f32(arr: F32, bound: float, mass: float, out: F64) -> bool:
+    """``out = mass * clip(arr, ±bound)`` for (n, 2) float32 ``arr`` if all of it is finite.
+
+    The float64 widening, clip and product of :func:`widen_finite_clip` then ``mass * accel``
+    (same bits); returns False, leaving ``out`` untouched, if an entry is not finite.
+    """
+    n = arr.shape[0]
+    for r in range(n):
+        for c in range(2):
+            if not math.isfinite(arr[r, c]):
+                return False
+    for r in range(n):
+        for c in range(2):
+            v = float(arr[r, c])
+            if v > bound:
+                v = bound
+            if v < -bound:
+                v = -bound
+            out[r, c] = mass * v
+    return True

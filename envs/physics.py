@@ -133,6 +133,18 @@ class World:
             np.multiply(self.config.robot_mass, accel, out=forces[: self.n])
         else:
             forces[self._robot_rows] = self.config.robot_mass * accel[self._robot_of_row]
+        return self.advance()
+
+    def robot_forces(self) -> NDArray[np.float64] | None:
+        """(n, 2) view of the force buffer's robot rows (N), when they are rows 0..n-1 in order.
+
+        Writing it and calling :meth:`advance` is :meth:`step`; None when the buffer rows are
+        not in robot order (use :meth:`step`).
+        """
+        return self._forces.reshape(-1, 2)[: self.n] if self._identity else None
+
+    def advance(self) -> NDArray[np.float64]:
+        """Advance ``dt`` with the forces in the force buffer; return the state, as :meth:`read`."""
         space, buf, h, write, field = (
             self.space,
             self._force_buf,

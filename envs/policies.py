@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from envs import kernels
 from envs.config import FlockingConfig
 from envs.controllers import (
     flocking_actions_edges,
@@ -53,7 +54,14 @@ class FlockingPolicy:
             self._config, self._params = cfg, flocking_params(cfg)
         # The law and the clip in one compiled call: the same float32 rows as
         # base.actions_from_array(flocking_control_edges(base.geometry, cfg)).
-        return base._pack_actions(flocking_actions_edges(base.geometry, cfg, self._params))
+        geom, fused = base.geometry, base._fused
+        if fused is not None and fused[0] is geom:  # the fused step's arrays: fewer arguments
+            arr = kernels.flocking_step_actions(
+                geom.pos, geom.vel, fused[1], fused[2], self._params, cfg.max_accel
+            )
+        else:
+            arr = flocking_actions_edges(geom, cfg, self._params)
+        return base._pack_actions(arr)
 
 
 class FormationPolicy:
