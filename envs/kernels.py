@@ -1,10 +1,11 @@
 """Compiled (numba) per-step kernels: pair offsets, flocking weights, control law, observations.
 
-Every per-edge loop of an env step runs here, in one compiled call each, instead of as tens of
-small numpy operations. The arithmetic is plain IEEE double (no ``fastmath``: no reassociation,
-no fused multiply-add), so the dense and the cell-list searches, which both compute their pair
-offsets with :func:`pair_offsets`, stay bit-identical. Compiled once and cached on disk
-(``cache=True``).
+Every per-edge loop of an env step runs here instead of as tens of small numpy operations; a
+fault-free all-pairs flocking step is one call (:func:`flocking_step`: graph, rewards and
+observations), since each compiled call costs microseconds to dispatch. The arithmetic is plain
+IEEE double (no ``fastmath``: no reassociation, no fused multiply-add), so the dense and the
+cell-list searches, which both compute their pair offsets with the same formula, and the fused
+and the separate kernels stay bit-identical. Compiled once and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
