@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+import envs
 from identifier import GraphIdentifier, metrics
 from training.config import EvaluateConfig
 from training.evaluate import run
@@ -104,3 +105,20 @@ def test_shipped_flocking_checkpoint_f1_on_fresh_episode() -> None:
         pred = model(torch.from_numpy(states[::5]).float()).double()
     f1 = metrics.f1(pred, torch.from_numpy(adjs[::5]), threshold=0.1)
     assert float(f1.mean()) >= 0.9
+
+
+def test_shipped_formation_checkpoint_on_fresh_graphs() -> None:
+    """Disconnected and dense ER graphs the model never saw (d = 5000): it ranks every edge
+    first where partial correlation is fooled by the extra components, and its l1_sum is a
+    small fraction of the empty graph's."""
+    rng = np.random.default_rng(20_261_213)
+    model = GraphIdentifier.from_checkpoint(FORMATION).eval()
+    for n, p in ((12, 0.1), (30, 0.2), (30, 0.4)):
+        adjs = [envs.erdos_renyi(n, p, rng) for _ in range(3)]
+        xs = [envs.sample_formation_signals(a, 5000, sigma=0.1, rng=rng) for a in adjs]
+        states, target = torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(adjs))
+        with torch.no_grad():
+            pred = model(states.float()).double()
+        empty = metrics.l1_sum(torch.zeros_like(target), target).sum()
+        assert float(metrics.auroc(pred, target).mean()) >= 0.99, (n, p)
+        assert float(metrics.l1_sum(pred, target).sum() / empty) <= 0.25, (n, p)

@@ -253,9 +253,11 @@ class EvaluateConfig:
     compare: tuple[str, ...] = (
         "checkpoints/formation_paper.pt",
         "checkpoints/formation_small.pt",
+        "checkpoints/formation_first_order.pt",
     )
     """Further checkpoints reported side by side on formation and physical (missing
-    files are skipped), e.g. the paper-configuration model."""
+    files are skipped): the paper-configuration model, the n ≤ 20 model and the ablation
+    without the spectral-precision block."""
     flocking_compare: tuple[str, ...] = ("checkpoints/flocking_offline.pt",)
     """Further checkpoints reported side by side on flocking (missing files are skipped)."""
     protocols: tuple[Protocol, ...] = ("formation", "flocking", "physical", "size")
