@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from typing_extensions import override
 
-from envs import kernels
+from envs import kernels_actions
 from envs.config import SwarmConfig
 from envs.faults import LinkFaults, check_drop_prob
 from envs.geometry import Geometry, edges_to_dense, pos_diff
@@ -206,7 +206,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         acc = self._config.max_accel
         accel = np.asarray(accel, dtype=np.float64)
         if accel.ndim == 2 and accel.shape[1] == 2:
-            arr = kernels.clip_to_f32(np.ascontiguousarray(accel), acc)  # one compiled pass
+            arr = kernels_actions.clip_to_f32(np.ascontiguousarray(accel), acc)  # one compiled pass
         else:
             arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
         return self._pack_actions(arr)
@@ -261,7 +261,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
             # compiled pass (the same bits as _parse_actions, then World.step's multiply).
             packed = self._packed[0]  # type: ignore[index]
             cfg = self._config
-            if not kernels.forces_from_f32(packed, cfg.max_accel, cfg.robot_mass, forces):
+            if not kernels_actions.forces_from_f32(packed, cfg.max_accel, cfg.robot_mass, forces):
                 check_accel(packed.astype(np.float64), self.possible_agents, cfg.max_accel)
             self._cycles += 1  # the new state's step index: faults are scheduled by it
             obs, rew_arr = self._advance(world.advance())
@@ -323,7 +323,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         packed, agents, acc = self._packed, self.possible_agents, self._config.max_accel
         if packed is not None and self._from_packed(actions):
             accel = np.empty((len(agents), 2))
-            if kernels.widen_finite_clip(packed[0], acc, accel):  # one compiled pass
+            if kernels_actions.widen_finite_clip(packed[0], acc, accel):  # one compiled pass
                 return accel
             return check_accel(accel, agents, acc)  # raises, naming the agent
         return parse_actions(actions, agents, self.index, acc)

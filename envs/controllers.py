@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import kernels
+from envs import kernels_actions
 from envs.config import FlockingConfig, FormationConfig
 from envs.geometry import Geometry
 from envs.graphs import sigma_norm
@@ -130,11 +130,16 @@ def flocking_control_edges(geom: Geometry, config: FlockingConfig) -> F64:
     sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
     params = flocking_params(config)
     e = geom.edges  # gradient + consensus per edge (q_j − q_i, p_j − p_i), then navigation
-    return kernels.flocking_accel(geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params)
+    return kernels_actions.flocking_accel(
+        geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params
+    )
 
 
 def flocking_params(config: FlockingConfig) -> F64:
-    """(8,) gains of :func:`envs.kernels.flocking_accel`: ε, ‖d‖_σ, a, b, c1, c2, target x, y."""
+    """(8,) gains of :func:`envs.kernels_actions.flocking_accel`.
+
+    ε, ‖d‖_σ, a, b, c1, c2, target x, y.
+    """
     eps, d = config.epsilon, config.desired_distance
     d_sigma = (math.sqrt(1.0 + eps * d * d) - 1.0) / eps  # ‖d‖_σ
     tx, ty = config.target
@@ -153,7 +158,7 @@ def flocking_actions_edges(
     sdist = geom.edge_sdist if geom.edge_sdist is not None else sigma_norm(geom.edge_dist, eps)
     params = flocking_params(config) if params is None else params
     e = geom.edges
-    return kernels.flocking_actions(
+    return kernels_actions.flocking_actions(
         geom.pos, geom.vel, e.i, e.j, e.dx, e.dy, w, sdist, params, config.max_accel
     )
 

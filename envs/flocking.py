@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 from typing_extensions import override
 
-from envs import kernels
+from envs import kernels, kernels_observations
 from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FlockingConfig, make_config
 from envs.neighbors import Pairs, radius_pairs, spawn_separated
@@ -148,7 +148,7 @@ class FlockingEnv(SwarmEnv):
             self._step_params = np.array((r * r, eps, inv_r_sigma, cfg.h, cfg.desired_distance))
             self._step_config = cfg
             self._seeds = np.full((self.n_robots, cfg.n_neighbors), -1, dtype=np.intp)
-        idx, geo, pos, vel, obs, rew = kernels.flocking_step(
+        idx, geo, pos, vel, obs, rew = kernels_observations.flocking_step(
             state,
             self._state,
             self._step_params,
@@ -185,7 +185,7 @@ class FlockingEnv(SwarmEnv):
         # Observations and rewards from one compiled pass over the edges (the same values as
         # _observations and _rewards: positions are reported against the origin here).
         e, cfg = geom.edges, self._config
-        obs, rew = kernels.flocking_observations(
+        obs, rew = kernels_observations.flocking_observations(
             self._state,
             geom.vel,
             e.i,
@@ -204,4 +204,6 @@ class FlockingEnv(SwarmEnv):
         # Σ_j a_ij ((‖q_ij‖ − d)² + ‖p_j − p_i‖²) / Σ_j a_ij, summed per robot over its edges.
         e = geom.edges
         d = self._config.desired_distance
-        return kernels.flocking_rewards(geom.vel, e.i, e.j, e.dist, geom.edge_weight, d)
+        return kernels_observations.flocking_rewards(
+            geom.vel, e.i, e.j, e.dist, geom.edge_weight, d
+        )

@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import kernels
+from envs import kernels_actions, kernels_observations
 from envs.config import SwarmConfig
 from envs.geometry import Geometry
 
@@ -82,7 +82,8 @@ def parse_actions(
 
 def check_accel(accel: F64, agents: Sequence[str], max_accel: float) -> F64:
     """Raise ValueError (naming the agent) on a non-finite row; clip (n, 2) in place, return it."""
-    if kernels.finite_clip(accel, max_accel):  # PettingZoo convention: clip to the action Box
+    # PettingZoo convention: clip to the action Box
+    if kernels_actions.finite_clip(accel, max_accel):
         return accel
     i = int(np.argmax(~np.isfinite(accel).all(axis=1)))
     raise ValueError(f"action of {agents[i]} is not finite: {accel[i]}")
@@ -104,8 +105,8 @@ def observations(
         targets: (n, 2) references the positions are reported against (None: the origin).
         geom: The step's geometry (its edges are the communication graph).
         k: Neighbour slots per robot; the nearest graph neighbours fill them, nearest first.
-        dense: Unused (the compiled K-nearest of :mod:`envs.kernels` has one layout for the
-            dense and the cell-list paths); kept for callers.
+        dense: Unused (the compiled K-nearest of :mod:`envs.kernels_observations` has one
+            layout for the dense and the cell-list paths); kept for callers.
         bounds: (low, high), each (4 + 5 k,), float32.
     """
     if targets is None:
@@ -114,4 +115,4 @@ def observations(
         own = state.copy()
         own[:, :2] -= targets
     e = geom.edges  # one compiled pass: K-nearest per robot, slots, cast, clip to the Box
-    return kernels.observations(own, e.i, e.j, e.dist, geom.edge_weight, k, *bounds)
+    return kernels_observations.observations(own, e.i, e.j, e.dist, geom.edge_weight, k, *bounds)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import kernels
+from envs import kernels_actions
 from envs.config import FlockingConfig
 from envs.controllers import (
     flocking_actions_edges,
@@ -56,7 +56,7 @@ class FlockingPolicy:
         # base.actions_from_array(flocking_control_edges(base.geometry, cfg)).
         geom, fused = base.geometry, base._fused
         if fused is not None and fused[0] is geom:  # the fused step's arrays: fewer arguments
-            arr = kernels.flocking_step_actions(
+            arr = kernels_actions.flocking_step_actions(
                 geom.pos, geom.vel, fused[1], fused[2], self._params, cfg.max_accel
             )
         else:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs import kernels
+from envs import kernels, kernels_actions, kernels_observations
 from envs.base import SwarmEnv
 
 EPS, R, H, D = 0.1, 1.2, 0.2, 0.7
@@ -28,8 +28,8 @@ def _reference(state: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
     idx, geo = kernels.flocking_graph(x, y, R * R, EPS, INV_R_SIGMA, H)
     low, high = _bounds(k)
     vel = state[:, 2:].copy()
-    obs = kernels.observations(state, idx[0], idx[1], geo[3], geo[5], k, low, high)
-    rew = kernels.flocking_rewards(vel, idx[0], idx[1], geo[3], geo[5], D)
+    obs = kernels_observations.observations(state, idx[0], idx[1], geo[3], geo[5], k, low, high)
+    rew = kernels_observations.flocking_rewards(vel, idx[0], idx[1], geo[3], geo[5], D)
     return idx, geo, obs, rew
 
 
@@ -59,14 +59,16 @@ def test_flocking_step_matches_the_separate_kernels(k: int) -> None:
         low, high = _bounds(k)
         for seeds in (np.full((n, k), -1), rng.integers(-3, n + 3, size=(n, k + 2))):
             own = np.zeros_like(state)
-            got = kernels.flocking_step(state, own, PARAMS, k, low, high, seeds.astype(np.intp))
+            got = kernels_observations.flocking_step(
+                state, own, PARAMS, k, low, high, seeds.astype(np.intp)
+            )
             assert got[0].tobytes() == idx.tobytes() and got[1].tobytes() == geo.tobytes()
             assert got[4].tobytes() == obs.tobytes() and got[5].tobytes() == rew.tobytes()
             assert np.array_equal(own, state)
             assert np.array_equal(got[2], state[:, :2]) and np.array_equal(got[3], state[:, 2:])
         x, y = state[:, 0].copy(), state[:, 1].copy()  # the sweep alone, on any graph density
         seeds = rng.integers(-3, n + 3, size=(n, 3)).astype(np.intp)
-        sweep = kernels._sweep_observations(
+        sweep = kernels_observations._sweep_observations(
             x, y, state, k, R * R, EPS, INV_R_SIGMA, H, low, high, seeds
         )
         assert sweep.tobytes() == obs.tobytes()
@@ -83,7 +85,7 @@ def test_sweep_skips_a_pair_inside_r_whose_weight_rounds_to_zero() -> None:
         assert (geo[5] > 0).all()
         low, high = _bounds(k)
         for seeds in (np.full((6, k), -1), np.tile(np.arange(6), (6, 1))):
-            got = kernels._sweep_observations(
+            got = kernels_observations._sweep_observations(
                 pos[:, 0].copy(), pos[:, 1].copy(), state, k, R * R, EPS, INV_R_SIGMA, H, low, high,
                 seeds.astype(np.intp),
             )  # fmt: skip
@@ -125,12 +127,15 @@ def test_register_sums_keep_the_per_edge_order_for_any_edge_order() -> None:
             a[perm].copy() for a in (idx[0], idx[1], geo[0], geo[1], geo[3], geo[4], geo[5])
         )
         want = _sequential_accel(pos, vel, i, j, dx, dy, w, sdist, params)
-        got = kernels.flocking_accel(pos, vel, i, j, dx, dy, w, sdist, params)
+        got = kernels_actions.flocking_accel(pos, vel, i, j, dx, dy, w, sdist, params)
         assert got.tobytes() == want.tobytes()
-        fused = kernels.flocking_actions(pos, vel, i, j, dx, dy, w, sdist, params, 0.3)
-        assert fused.tobytes() == kernels.clip_to_f32(want, 0.3).tobytes()
-        want_rew = kernels.flocking_rewards(vel, i, j, dist, w, D)
-        assert kernels._edge_rewards(vel, i, j, dist, w, D).tobytes() == want_rew.tobytes()
+        fused = kernels_actions.flocking_actions(pos, vel, i, j, dx, dy, w, sdist, params, 0.3)
+        assert fused.tobytes() == kernels_actions.clip_to_f32(want, 0.3).tobytes()
+        want_rew = kernels_observations.flocking_rewards(vel, i, j, dist, w, D)
+        assert (
+            kernels_observations._edge_rewards(vel, i, j, dist, w, D).tobytes()
+            == want_rew.tobytes()
+        )
     assert n == 40
 
 
@@ -138,11 +143,14 @@ def test_action_conversions() -> None:
     arr = np.array([[0.5, -3.0], [2.5, 0.25], [-0.1, 1e9]], dtype=np.float32)
     want = np.clip(arr.astype(np.float64), -2.0, 2.0)
     out = np.full((3, 2), np.nan)
-    assert kernels.widen_finite_clip(arr, 2.0, out) and out.tobytes() == want.tobytes()
-    assert kernels.forces_from_f32(arr, 2.0, 0.3, out) and out.tobytes() == (0.3 * want).tobytes()
+    assert kernels_actions.widen_finite_clip(arr, 2.0, out) and out.tobytes() == want.tobytes()
+    assert (
+        kernels_actions.forces_from_f32(arr, 2.0, 0.3, out)
+        and out.tobytes() == (0.3 * want).tobytes()
+    )
     arr[1, 0] = np.nan
     before = out.copy()
-    assert not kernels.forces_from_f32(arr, 2.0, 0.3, out) and np.array_equal(out, before)
+    assert not kernels_actions.forces_from_f32(arr, 2.0, 0.3, out) and np.array_equal(out, before)
 
 
 class _Unfused(envs.FlockingEnv):
