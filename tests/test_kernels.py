@@ -1,4 +1,4 @@
-"""envs.kernels: the fused flocking step and its shortcuts give the reference kernels' bits."""
+"""envs.kernels*: the fused flocking step and its shortcuts give the reference kernels' bits."""
 
 from __future__ import annotations
 
