@@ -98,6 +98,9 @@ class GraphIdentifier(nn.Module):
     """Identify the interaction graph of a robot team from a window of its trajectories.
 
     Any n, any batch size; permutation-equivariant (permuting robots permutes the output).
+    With ``config.precision`` the solver's distances are also scaled by the second-order
+    spectral-precision block (:mod:`identifier.precision`); with ``config.standardize`` each
+    window is first divided by its RMS deviation, so the output does not depend on units.
 
     Example:
         >>> model = GraphIdentifier()

@@ -30,11 +30,6 @@ from .runtime import model_generator
 from .step import train_step
 
 
-def formation_identifier() -> IdentifierConfig:
-    """Our formation configuration, :meth:`IdentifierConfig.formation`."""
-    return IdentifierConfig.formation()
-
-
 @dataclass(frozen=True)
 class GaussianTrainConfig:
     """`python -m training.gaussian_train`: formation-sampler training in memory."""
@@ -71,7 +66,7 @@ class GaussianTrainConfig:
     """Start from this checkpoint's weights (same architecture; fine-tuning)."""
     out: str = "checkpoints/formation.pt"
     """Checkpoint written at the end."""
-    identifier: IdentifierConfig = field(default_factory=formation_identifier)
+    identifier: IdentifierConfig = field(default_factory=IdentifierConfig.formation)
     """The identifier (ours; the paper recipe uses IdentifierConfig.paper_formation())."""
 
 
