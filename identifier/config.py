@@ -47,16 +47,18 @@ class IdentifierConfig:
     distance (:class:`identifier.model.PairwiseCalibration`), which can undo the per-robot
     cut-offs of the log-degree solution; ``calibration_components`` is then unused."""
     standardize: bool = False
-    """Divide every window by its RMS deviation from the robots' window means before anything
-    else, so the model is unit-free (formation errors in cm and Gaussian signals in m look
-    alike). Off for flocking, where the interaction range is an absolute distance."""
+    """Centre every window on its mean state and divide it by its RMS deviation from it before
+    anything else (:func:`identifier.model.standardize`), so the model is unit-free (formation
+    errors in cm and Gaussian signals in m look alike). Off for flocking, where the interaction
+    range is an absolute distance."""
     precision: bool = False
     """Add the second-order block (:func:`identifier.precision.spectral_precision`): the solver
     sees ``Z_ij = Y_ij^p · exp(−κ·tanh(q̃_ij/q₀))`` with q̃ the spectral precision scores
     normalised per window (:func:`identifier.precision.normalized_scores`) and κ, q₀ learned;
     the pairwise calibration sees ``Y_ij · exp(−κ·tanh(q̃_ij/q₀))``. For long windows of a
-    noisy linear team (the formation protocols, d ≫ n); on short windows (a 10-step flocking
-    window) the block abstains (q̃ = 0)."""
+    noisy linear team (the formation protocols, d ≫ n). The block abstains (q̃ = 0) where the
+    spectrum cannot tell the graph's modes from noise: short windows (a 10-step flocking
+    window), and graphs so dense or σ so large that 1/λ_max + σ is within sampling noise of σ."""
     precision_null_threshold: float = 8.0
     """Width of the block's null-mode test (extra connected components), in sampling spreads."""
     solver_iterations: int = 500

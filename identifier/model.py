@@ -94,6 +94,15 @@ class PairwiseCalibration(nn.Module):
         return torch.sigmoid(z) * off
 
 
+def standardize(x: torch.Tensor) -> torch.Tensor:
+    """(B, n, d, s) windows, each centred on its mean state and divided by its RMS deviation
+    from it (over robots, steps and axes): unit-free, bounded by √(n·d·s), and 0 (not inf)
+    for a window where nothing moves and every robot stands at the same point."""
+    dev = x - x.mean(dim=(1, 2), keepdim=True)
+    rms = dev.pow(2).mean(dim=(1, 2, 3), keepdim=True).sqrt()
+    return dev / rms.clamp_min(torch.finfo(x.dtype).tiny)
+
+
 class GraphIdentifier(nn.Module):
     """Identify the interaction graph of a robot team from a window of its trajectories.
 
@@ -184,9 +193,7 @@ class GraphIdentifier(nn.Module):
         """
         x = self._check(states)
         if self.config.standardize:
-            dev = x - x.mean(dim=2, keepdim=True)
-            rms = dev.pow(2).mean(dim=(1, 2, 3), keepdim=True).sqrt()
-            x = x / rms.clamp_min(torch.finfo(x.dtype).tiny)
+            x = standardize(x)
         _, feat_dist, alpha, beta = self.encoder(x)
         dist = feat_dist
         power = self.distance_power

@@ -32,9 +32,10 @@ def spectral_precision(states: torch.Tensor, *, null_threshold: float = 8.0) -> 
     d → ∞ this is ``L(I + σL)⁻¹`` exactly (off-diagonals ≈ −w_ij).
 
     Permutation-equivariant, translation-invariant, no parameters, no gradient (the block is
-    a fixed statistic of the input; the learned parts act on its output). It abstains on short
-    windows: when d·s is not much larger than n the null-mode test admits every mode and the
-    scores are all 0 (a 10-step flocking window gives no precision information).
+    a fixed statistic of the input; the learned parts act on its output). It abstains (all
+    scores 0) when every mode passes the null-mode test: on short windows (d·s not much larger
+    than n; a 10-step flocking window) and where the graph's modes are within sampling noise of
+    σ̂ (1/λ_max + σ ≈ σ: very dense graphs, large σ, few samples).
 
     Args:
         states: (B, n, d, s) windows (formation errors or positions, metres).
@@ -68,9 +69,10 @@ def spectral_precision(states: torch.Tensor, *, null_threshold: float = 8.0) -> 
 def normalized_scores(scores: torch.Tensor) -> torch.Tensor:
     """Unit-free precision scores: ``q / s`` with s the mean of the ⌈n/2⌉ largest pair scores.
 
-    With binary weights the strongest pairs are edges, so normalised edges sit near 1 whatever
-    the units of the trajectories (metres, centimetres, a controller's noise level) and the
-    density; non-edges stay near 0.
+    The result does not depend on the units of the trajectories (metres, centimetres, a
+    controller's noise level). With binary weights and at least ⌈n/2⌉ edges the strongest pairs
+    are edges, so normalised edges sit near 1 and non-edges near 0; a sparser graph's scale
+    averages in non-edges, which puts its edges above 1 (n = 20 with 2 edges: about 4.6).
 
     Args:
         scores: (B, n, n) symmetric scores with zero diagonal (:func:`spectral_precision`).

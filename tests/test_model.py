@@ -70,9 +70,8 @@ def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
     loss0.backward()
     grads = [p.grad for p in model.encoder.parameters() if p.grad is not None]
     assert grads and any(g.abs().sum() > 0 for g in grads)  # gradients reach the encoder
-    # A step of at most 1e-4 along −g: the test is about the direction (a steep, unit-free
-    # config on flocking windows has |g| ~ 1e6, where lr·g would be no small step).
-    torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+    if cfg.standardize:  # unit-free on flocking windows: |g| ~ 1e6, so step ≤ 1e-4 along −g
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
     opt.step()
     with torch.no_grad():
         loss1 = paper_loss(model(states), adj).mean()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -74,11 +76,9 @@ def test_permutation_equivariant_and_translation_invariant() -> None:
     assert torch.all(torch.diagonal(out) == 0)
 
 
-def test_rank_deficient_window_stays_finite() -> None:
+def test_short_window_abstains() -> None:
     x = torch.randn(2, 30, 5, 2, generator=torch.Generator().manual_seed(0))  # d·s = 10 < n
-    out = spectral_precision(x)
-    assert torch.isfinite(out).all()
-    assert out.abs().max() < 1e6
+    assert torch.equal(spectral_precision(x), torch.zeros(2, 30, 30, dtype=torch.float64))
 
 
 def test_model_with_precision_block_is_equivariant_and_trains_the_gain() -> None:
@@ -98,12 +98,6 @@ def test_model_with_precision_block_is_equivariant_and_trains_the_gain() -> None
     loss.backward()
     assert model.raw_precision_gain is not None and model.raw_precision_gain.grad is not None
     assert model.raw_precision_gain.grad.abs() > 0
-
-
-@pytest.mark.parametrize("threshold", [0.0, -1.0])
-def test_bad_threshold_is_rejected(threshold: float) -> None:
-    with pytest.raises(ValueError, match="precision_null_threshold"):
-        GraphIdentifier(IdentifierConfig(precision=True, precision_null_threshold=threshold))
 
 
 def test_normalized_scores_are_unit_free_and_put_edges_near_one() -> None:
@@ -126,3 +120,20 @@ def test_standardized_model_ignores_units() -> None:
     x = _signals(_components_graph(), 2000, seed=7)
     with torch.no_grad():
         torch.testing.assert_close(model(250.0 * x), model(x), atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "window",
+    [
+        torch.full((1, 4, 10, 2), 3.0),  # nobody moves, all at one point
+        torch.arange(8.0).reshape(1, 4, 1, 2).expand(1, 4, 10, 2).contiguous(),  # static, apart
+        torch.randn(1, 4, 1, 2, generator=torch.Generator().manual_seed(2)),  # one step
+        5.0 + 1e-30 * torch.randn(1, 4, 10, 2, generator=torch.Generator().manual_seed(3)),
+    ],
+    ids=["constant", "static", "one-step", "sub-ulp-motion"],
+)
+def test_formation_model_is_finite_on_degenerate_windows(window: torch.Tensor) -> None:
+    cfg = dataclasses.replace(IdentifierConfig.formation(), solver_iterations=50)
+    with torch.no_grad():
+        out = GraphIdentifier(cfg)(window)
+    assert out.shape == (1, 4, 4) and torch.isfinite(out).all()

@@ -256,8 +256,9 @@ class EvaluateConfig:
         "checkpoints/formation_first_order.pt",
     )
     """Further checkpoints reported side by side on formation and physical (missing
-    files are skipped): the paper-configuration model, the n ≤ 20 model and the ablation
-    without the spectral-precision block."""
+    files are skipped): the paper-configuration model, the n ≤ 20 model and the first-order
+    ablation (no spectral-precision block, no standardisation, monotone calibration, summed
+    loss, 200 updates at d = 1000; docs/results.md)."""
     flocking_compare: tuple[str, ...] = ("checkpoints/flocking_offline.pt",)
     """Further checkpoints reported side by side on flocking (missing files are skipped)."""
     protocols: tuple[Protocol, ...] = ("formation", "flocking", "physical", "size")

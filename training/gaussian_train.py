@@ -53,9 +53,10 @@ class GaussianTrainConfig:
     that many iterations from a cold start, the last 20 with gradient)."""
     loss: Literal["paper", "relative"] = "relative"
     """Ours: ``paper`` sums the paper's loss over pairs (large graphs dominate an update);
-    ``relative`` divides each graph's loss by its edge count max(|E|, 1), the empty graph's
-    l1_sum, so every graph counts alike and the loss is the protocol's "× empty" figure. The
-    paper recipe always uses ``paper``."""
+    ``relative`` divides each graph's loss by its edge count max(|E|, 1) (the empty graph's
+    l1_sum), so every graph counts alike (the adjoint term makes the empty graph's loss about
+    2|E|, not |E|). The paper recipe always uses ``paper``. New in this version: the default
+    was the summed loss, so ``--loss paper`` reproduces earlier runs."""
     lr: float = 3e-3
     """Adam learning rate (paper recipe: 1e-3)."""
     grad_clip: float = 10.0

@@ -70,7 +70,7 @@ def train_step(
                 f"item_weights must have shape {tuple(per_item.shape)}, "
                 f"got {tuple(item_weights.shape)}"
             )
-        per_item = per_item * item_weights.to(per_item.dtype)
+        per_item = per_item * item_weights.to(per_item)
     loss = per_item.mean()
     if not torch.isfinite(loss):
         raise FloatingPointError(f"non-finite training loss {loss.item()!r}; update skipped")
