@@ -122,6 +122,23 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
             adj = self._graphs[(self._count - 1) % self.length].copy()
         return states, adj
 
+    def graphs(self) -> F64:
+        """The ``length`` ground-truth graphs of the current window, oldest first, as a copy.
+
+        Returns:
+            (d, n, n) float64: ``graphs()[k]`` is the graph at the k-th state of ``window()``.
+
+        Raises:
+            RuntimeError: Fewer than ``length`` states are buffered.
+        """
+        if not self.ready:
+            raise RuntimeError(
+                f"graphs() needs {self.length} buffered states, only {self.n_buffered} "
+                "buffered since reset"
+            )
+        order = (np.arange(self.length) + self._count) % self.length
+        return self._graphs[order]
+
     @override
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None

@@ -22,12 +22,12 @@ import numpy as np
 import torch
 import tyro
 
-import envs
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import save_checkpoint
 
 from .runtime import model_generator
 from .step import train_step
+from .windows import gaussian_batch
 
 
 @dataclass(frozen=True)
@@ -74,9 +74,8 @@ class GaussianTrainConfig:
 def _batch(
     rng: np.random.Generator, n: int, ps: list[float], samples: int, sigma: float
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    adjs = [envs.erdos_renyi(n, p, rng) for p in ps]
-    xs = [envs.sample_formation_signals(a, samples, sigma=sigma, rng=rng) for a in adjs]
-    return torch.from_numpy(np.stack(xs)).float(), torch.from_numpy(np.stack(adjs)).float()
+    xs, adjs = gaussian_batch(rng, n, ps, samples, sigma)
+    return torch.from_numpy(xs).float(), torch.from_numpy(adjs).float()
 
 
 def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:

@@ -1,59 +1,28 @@
-"""Episodes and windows: the training episode draw and the fixed held-out evaluation set."""
+"""The fixed held-out evaluation set of online training and its metrics.
+
+Windows are made by :mod:`training.windows` (the one road for windows)."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-import envs
 from identifier import GraphIdentifier, metrics
 
-from .config import EnvName, EpisodeConfig, EvalConfig, Target
+from .config import EnvName, EvalConfig, Target
+from .windows import Episode, collect_windows, draw_episode, draw_team, make_env
 
-
-@dataclass(frozen=True)
-class Episode:
-    """One randomised training episode: robot count, reset seed and reset options."""
-
-    n_robots: int
-    seed: int
-    options: dict
-
-
-def draw_episode(env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator) -> Episode:
-    """Draw an episode's robot count, seed and options from ``rng``."""
-    n = int(rng.choice(np.asarray(cfg.n_robots)))
-    seed = int(rng.integers(2**31 - 1))
-    if env_name == "flocking":
-        options = {
-            "desired_distance": float(rng.uniform(*cfg.desired_distance)),
-            "spawn_size": float(rng.uniform(*cfg.spawn_size)),
-        }
-    else:
-        options = {"p": float(rng.uniform(*cfg.edge_probability))}
-    return Episode(n_robots=n, seed=seed, options=options)
-
-
-def draw_team(
-    env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator, count: int
-) -> list[Episode]:
-    """``count`` episodes run side by side: one robot count, independent seeds and options.
-
-    With ``count = 1`` this is exactly `draw_episode`.
-    """
-    first = draw_episode(env_name, cfg, rng)
-    rest = [draw_episode(env_name, cfg, rng) for _ in range(count - 1)]
-    return [first, *(dataclasses.replace(e, n_robots=first.n_robots) for e in rest)]
-
-
-def make_env(env_name: EnvName, n_robots: int, max_cycles: int):  # -> (env, policy)
-    """Build the env and its scripted policy."""
-    if env_name == "flocking":
-        return envs.FlockingEnv(n_robots, max_cycles=max_cycles), envs.FlockingPolicy()
-    return envs.FormationEnv(n_robots, max_cycles=max_cycles), envs.FormationPolicy()
+__all__ = [
+    "WindowBatch",
+    "build_heldout",
+    "collect_windows",
+    "draw_episode",
+    "draw_team",
+    "evaluate",
+    "make_env",
+]
 
 
 @dataclass(frozen=True)
@@ -67,39 +36,6 @@ class WindowBatch:
 
     states: torch.Tensor
     target: torch.Tensor
-
-
-def collect_windows(
-    env_name: EnvName,
-    episode: Episode,
-    *,
-    length: int,
-    target: Target,
-    count: int | None,
-    max_cycles: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Run one scripted episode and take ``count`` windows evenly spaced in time (None: all).
-
-    Returns:
-        states (W, n, length, 2) and targets (W, n, n), float64.
-    """
-    env, policy = make_env(env_name, episode.n_robots, max_cycles)
-    win = envs.TrajectoryWindow(env, length=length, target=target)
-    win.reset(seed=episode.seed, options=episode.options)
-    take = None
-    if count is not None:
-        take = set(np.linspace(length - 1, max_cycles, count).round().astype(int).tolist())
-    states, adjs = [], []
-    for t in range(1, max_cycles + 1):
-        win.step(policy(env))
-        if (take is None or t in take) and win.ready:
-            s, a = win.window()
-            states.append(s)
-            adjs.append(a)
-        if not win.agents:
-            break
-    env.close()
-    return np.stack(states), np.stack(adjs)
 
 
 def build_heldout(

@@ -24,7 +24,7 @@ from identifier import GraphIdentifier, SolverState, metrics
 
 from .checkpointing import Progress, load_training_state, save_training_state
 from .config import OnlineConfig, from_dict, to_dict
-from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
+from .heldout import WindowBatch, build_heldout, evaluate
 from .metrics_log import MetricsLog
 from .runtime import (
     atomic_write,
@@ -35,6 +35,7 @@ from .runtime import (
 )
 from .step import train_step
 from .validation import check_online
+from .windows import draw_team, make_env
 
 
 @dataclass

@@ -14,11 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-import envs
 from identifier import GraphIdentifier, baselines
 
 from .config import EvaluateConfig
-from .heldout import Episode, collect_windows
+from .windows import Episode, collect_windows, episode_windows, gaussian_batch
 
 Method = Callable[[torch.Tensor], torch.Tensor]
 """(B, n, d, s) float64 trajectories -> (B, n, n) edge scores / weights."""
@@ -57,9 +56,8 @@ def gaussian_cell(
     n: int, p: float, graphs: int, samples: int, sigma: float, rng: np.random.Generator
 ) -> Cell:
     """``graphs`` ER(n, p) graphs with the paper's signals x ~ N(0, L⁺ + σI), d = ``samples``."""
-    adjs = [envs.erdos_renyi(n, p, rng) for _ in range(graphs)]
-    xs = [envs.sample_formation_signals(a, samples, sigma=sigma, rng=rng) for a in adjs]
-    return Cell({"n": n, "p": p}, torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(adjs)))
+    xs, adjs = gaussian_batch(rng, n, [p] * graphs, samples, sigma)
+    return Cell({"n": n, "p": p}, torch.from_numpy(xs), torch.from_numpy(adjs))
 
 
 def formation_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
@@ -124,26 +122,27 @@ def flocking_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
 def physical_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
     """Physical formation: FormationEnv under its consensus controller, formation errors
     ``q − c`` over the last ``physical_window`` of ``physical_burn_in + physical_window`` steps."""
+    steps = cfg.physical_burn_in + cfg.physical_window
     for i, p in enumerate(cfg.p_values):
         states, adjs = [], []
         for e in range(cfg.physical_episodes):
-            env = envs.FormationEnv(
-                cfg.physical_robots,
-                p=p,
-                max_cycles=cfg.physical_burn_in + cfg.physical_window + 1,
-                formation_radius=cfg.physical_formation_radius,
+            episode = Episode(
+                n_robots=cfg.physical_robots,
+                seed=int(_rng(cfg.seed, 4, i, e).integers(2**31 - 1)),
+                options={},
+                env_kwargs={"p": p, "formation_radius": cfg.physical_formation_radius},
             )
-            policy = envs.FormationPolicy()
-            env.reset(seed=int(_rng(cfg.seed, 4, i, e).integers(2**31 - 1)))
-            slots = env.formation_targets()
-            traj = []
-            for t in range(cfg.physical_burn_in + cfg.physical_window):
-                env.step(policy(env))
-                if t >= cfg.physical_burn_in:
-                    traj.append(env.joint_state()[:, :2] - slots)
-            states.append(np.stack(traj, axis=1))
-            adjs.append(env.adjacency())
-            env.close()
+            s, a = episode_windows(
+                "formation",
+                episode,
+                length=cfg.physical_window,
+                target="last",
+                ends=[steps],
+                max_cycles=steps + 1,
+                source="formation_errors",
+            )
+            states.append(s[0])
+            adjs.append(a[0])
         keys: dict[str, object] = {"n": cfg.physical_robots, "p": p}
         yield Cell(keys, torch.from_numpy(np.stack(states)), torch.from_numpy(np.stack(adjs)))
 

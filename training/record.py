@@ -5,7 +5,7 @@ Sources:
 - ``flocking`` / ``formation``: scripted env episodes through `envs.TrajectoryWindow`,
   randomised exactly like online training (episode i is
   ``draw_episode(source, cfg.episodes, episode_rng(seed, i))``), ``windows_per_episode``
-  windows evenly spaced in time per episode (`training.heldout.collect_windows`).
+  windows evenly spaced in time per episode (`training.windows.collect_windows`).
 - ``gaussian``: the paper's formation sampler; graph i draws n and p the same way, an
   Erdős–Rényi graph G(n, p) and one window ``x ~ N(0, L⁺ + σI)`` of ``samples`` steps.
 
@@ -21,12 +21,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-import envs
-
 from .config import RecordConfig, to_dict
 from .dataset import METADATA_NAME, DatasetWriter, open_dataset
-from .heldout import collect_windows, draw_episode
 from .runtime import episode_rng
+from .windows import collect_windows, draw_episode, gaussian_window
 
 
 def _check(cfg: RecordConfig) -> None:
@@ -65,11 +63,9 @@ def generate(cfg: RecordConfig) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         if cfg.source == "gaussian":
             episode = draw_episode("formation", cfg.episodes, rng)
             sample_rng = np.random.default_rng(episode.seed)
-            adj = envs.erdos_renyi(episode.n_robots, episode.options["p"], sample_rng)
-            states = envs.sample_formation_signals(
-                adj, cfg.samples, sigma=cfg.sigma, rng=sample_rng
+            yield gaussian_window(
+                episode.n_robots, episode.options["p"], cfg.samples, cfg.sigma, sample_rng
             )
-            yield states, adj
             continue
         episode = draw_episode(cfg.source, cfg.episodes, rng)
         states_b, adj_b = collect_windows(
