@@ -5,9 +5,14 @@ All are pure torch, deterministic, and return symmetric, non-negative, zero-diag
 
 from __future__ import annotations
 
+import math
+
 import torch
 
+from identifier import motion
 from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
+from identifier.precision import normalized_scores
+from identifier.precision import spectral_precision as _precision_scores
 from identifier.solver import solve_graph
 
 
@@ -139,3 +144,98 @@ def var1_least_squares(traj: torch.Tensor, ridge: float = 1e-3) -> torch.Tensor:
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     a_mat = torch.linalg.solve(gram + reg * eye, past @ inc.transpose(1, 2)).transpose(1, 2)
     return _out(a_mat.abs(), squeeze)
+
+
+def neg_mean_distance(traj: torch.Tensor) -> torch.Tensor:
+    """Rank pairs by their window-mean distance: ``exp(−mean_t ‖x_i − x_j‖)`` (in (0, 1]).
+
+    Parameter-free; it is the proximity baseline of the flocking protocol (where the true
+    weights fall with distance) and what a model that only reads positions is compared with.
+    """
+    x, squeeze = _batched(traj)
+    dist = torch.linalg.vector_norm(x.unsqueeze(2) - x.unsqueeze(1), dim=-1).mean(-1)
+    return _out(torch.exp(-dist), squeeze)
+
+
+def _top_normalised(scores: torch.Tensor) -> torch.Tensor:
+    """Non-negative part of symmetric scores divided by the mean of the ⌈n/2⌉ largest pairs
+    (unit-free; edges of a binary graph with at least ⌈n/2⌉ edges sit near 1)."""
+    return normalized_scores(scores.clamp_min(0.0))
+
+
+def acceleration_regression(
+    traj: torch.Tensor,
+    ridge: float = 1e-6,
+    *,
+    signed: bool = True,
+    first_order: bool = False,
+) -> torch.Tensor:
+    """Influence of j on i from a least squares of accelerations (second differences).
+
+    Each robot's acceleration is regressed on every robot's position and its own velocity
+    (first differences; :func:`identifier.motion.acceleration_regression`); the influence score
+    is the symmetrised coefficient ``c_ij + c_ji`` (``signed``: attraction counts as an edge,
+    the consensus and spring laws) or ``|c_ij| + |c_ji|`` (any sign), normalised by the mean of
+    the ⌈n/2⌉ strongest pairs. ``first_order`` regresses velocities on positions instead (the
+    first-order consensus law). Unit-free and frame-spacing-free: scaling the positions or
+    keeping every k-th frame rescales all coefficients alike.
+
+    Args:
+        traj: (n, d, s) or (B, n, d, s) positions, d >= 3.
+        ridge: Tikhonov weight on the normalised normal equations.
+        signed: keep the coefficients' sign (else absolute values).
+        first_order: velocities instead of accelerations as the regression target.
+
+    Returns:
+        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
+    """
+    if not ridge >= 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    x, squeeze = _batched(traj)
+    fit = motion.velocity_regression if first_order else motion.acceleration_regression
+    coef = fit(x, ridge=ridge).coef
+    pair = coef + coef.transpose(1, 2) if signed else coef.abs() + coef.abs().transpose(1, 2)
+    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
+    return _out(_top_normalised(pair), squeeze)
+
+
+def spectral_precision(traj: torch.Tensor, threshold: float | None = None) -> torch.Tensor:
+    """The parameter-free spectral-precision block alone (:mod:`identifier.precision`).
+
+    Scores: the precision of the robot-centred covariance with the σ-modes of extra connected
+    components removed, normalised per window (edges of a binary graph near 1). With
+    ``threshold`` the scores are cut into a 0/1 graph (``score > threshold``).
+
+    Args:
+        traj: (n, d, s) or (B, n, d, s) trajectories (positions, formation errors, signals).
+        threshold: optional cut of the normalised scores (e.g. 0.5).
+
+    Returns:
+        (n, n) or (B, n, n) non-negative, symmetric, zero-diagonal scores (or 0/1 graph).
+    """
+    if threshold is not None and not math.isfinite(threshold):
+        raise ValueError(f"threshold must be a finite float, got {threshold!r}")
+    x, squeeze = _batched(traj)
+    scores = normalized_scores(_precision_scores(x)).to(x.dtype).clamp_min(0.0)
+    if threshold is not None:
+        scores = (scores > threshold).to(x.dtype)
+    return _out(scores, squeeze)
+
+
+def partial_correlation_centred(traj: torch.Tensor) -> torch.Tensor:
+    """|partial correlation| of the robot-centred signals, from the pseudo-inverse covariance.
+
+    With x ~ N(0, L⁺ + σI) the constant mode has variance σ only, so the plain inverse of the
+    covariance carries a 1/(nσ) constant in every entry (:func:`partial_correlation` then ranks
+    pairs nearly at random); centring across robots and a pseudo-inverse give exactly
+    ``L(I + σL)⁻¹``, the strongest linear-Gaussian statistic for this sampler. Parameter-free.
+    """
+    x, squeeze = _batched(traj)
+    x = x - x.mean(dim=1, keepdim=True)
+    x = x - x.mean(dim=2, keepdim=True)
+    flat = x.flatten(start_dim=2)
+    cov = flat @ flat.transpose(1, 2) / flat.shape[-1]
+    prec = torch.linalg.pinv(cov, hermitian=True, rtol=1e-6)
+    diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(prec.dtype).tiny)
+    pcorr = (-prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))).abs()
+    return _out(pcorr, squeeze)

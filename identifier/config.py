@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from identifier.motion_config import MotionConfig
+
 
 @dataclass(frozen=True)
 class IdentifierConfig:
@@ -70,6 +72,11 @@ class IdentifierConfig:
     solver_knn: int | None = None
     """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
     O(n·k′) solver work); None (default) runs the full solver."""
+    motion: MotionConfig | None = None
+    """The motion-aware encoder (:mod:`identifier.motion_encoder`) in place of the first-order
+    one; None: the first-order encoder. With it the first-order fields (pre_layers' inner sizes,
+    residual, center, attention, post_layers, distance_power, calibration_components,
+    standardize, precision) are unused: :meth:`motion_aware` sets them off."""
     solver_compiled: bool | Literal["cpp"] = False
     """Run the no-grad solver iterations as torch.compile'd fused blocks (True; fast at large n,
     the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
@@ -105,6 +112,20 @@ class IdentifierConfig:
             standardize=True,
             precision=True,
             calibration="pairwise",
+            solver_iterations=300,
+            grad_iterations=20,
+        )
+
+    @classmethod
+    def motion_aware(cls) -> IdentifierConfig:
+        """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
+        any frame spacing; motion evidence (acceleration regressions, learned local messages),
+        the spectral-precision and distance statistics, a pair network, Algorithm 1 and the
+        pairwise calibration φ(w, Y)."""
+        return cls(
+            distance_power=None,
+            calibration="pairwise",
+            motion=MotionConfig(),
             solver_iterations=300,
             grad_iterations=20,
         )

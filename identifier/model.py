@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 from dataclasses import dataclass
@@ -13,6 +14,8 @@ from torch.nn import functional as F
 from identifier.config import IdentifierConfig
 from identifier.edges import check_finite
 from identifier.encoder import TrajectoryEncoder
+from identifier.motion_config import MotionConfig
+from identifier.motion_encoder import MotionEncoder
 from identifier.precision import normalized_scores, spectral_precision
 from identifier.solver import SolverState, solve_graph
 from identifier.solver_knn import solve_graph_knn, to_dense
@@ -28,6 +31,8 @@ class Identification:
         beta: (B,) the encoder's β.
         solver_state: the solver's final :class:`SolverState` (detached), for warm starts.
         solver_adj: (B, n, n) the solver's raw weights before calibration.
+        logits: (B, n, n) the motion encoder's pair logits (large for edges), or None for the
+            first-order encoder.
     """
 
     adj: torch.Tensor
@@ -35,6 +40,7 @@ class Identification:
     beta: torch.Tensor
     solver_state: SolverState
     solver_adj: torch.Tensor
+    logits: torch.Tensor | None = None
 
 
 class MonotoneCalibration(nn.Module):
@@ -119,7 +125,12 @@ class GraphIdentifier(nn.Module):
     def __init__(self, config: IdentifierConfig | None = None) -> None:
         super().__init__()
         self.config = config or IdentifierConfig()
-        self.encoder = TrajectoryEncoder(self.config)
+        cfg = self.config
+        self.encoder: TrajectoryEncoder | MotionEncoder
+        if cfg.motion is not None:
+            self.encoder = MotionEncoder(cfg.motion, cfg.head_layers, cfg.head_scale)
+        else:
+            self.encoder = TrajectoryEncoder(cfg)
         p = self.config.distance_power
         self.raw_power: nn.Parameter | None = None
         if p is not None:
@@ -166,6 +177,11 @@ class GraphIdentifier(nn.Module):
             )
         if states.shape[1] < 2:
             raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
+        if self.config.motion is not None and states.shape[2] < 3:
+            raise ValueError(
+                f"states must hold at least 3 frames for the motion encoder, got d = "
+                f"{states.shape[2]}"
+            )
         check_finite(states, "states")
         return states.to(next(self.parameters()).dtype)
 
@@ -192,9 +208,13 @@ class GraphIdentifier(nn.Module):
             An :class:`Identification`.
         """
         x = self._check(states)
-        if self.config.standardize:
-            x = standardize(x)
-        _, feat_dist, alpha, beta = self.encoder(x)
+        logits = None
+        if isinstance(self.encoder, MotionEncoder):
+            feat_dist, alpha, beta, logits = self.encoder(x)
+        else:
+            if self.config.standardize:
+                x = standardize(x)
+            _, feat_dist, alpha, beta = self.encoder(x)
         dist = feat_dist
         power = self.distance_power
         if power is not None:
@@ -236,7 +256,16 @@ class GraphIdentifier(nn.Module):
             adj = self.calibration(solver_adj)
         else:
             adj = solver_adj
-        return Identification(adj, alpha, beta, sstate, solver_adj)
+        return Identification(adj, alpha, beta, sstate, solver_adj, logits)
+
+    def with_solver(self, *, iterations: int) -> GraphIdentifier:
+        """A view of this model (sharing its parameters and buffers) whose solver runs at most
+        ``iterations`` iterations; this model is left unchanged."""
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
+        view = copy.copy(self)
+        view.config = dataclasses.replace(self.config, solver_iterations=iterations)
+        return view
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:
         """(B, n, d, s) trajectories -> (B, n, n) weighted adjacency (symmetric, zero diagonal)."""
@@ -256,6 +285,8 @@ class GraphIdentifier(nn.Module):
         unknown = set(raw) - names
         if unknown:
             raise ValueError(f"checkpoint {path} has unknown identifier_config keys {unknown}")
+        if isinstance(raw.get("motion"), dict):
+            raw["motion"] = MotionConfig(**raw["motion"])
         model = cls(IdentifierConfig(**raw))
         model.load_state_dict(ckpt["model"])
         return model

@@ -23,7 +23,7 @@ import envs
 from identifier import GraphIdentifier
 from identifier.metrics import auroc, f1_at_k, l1_sum
 from identifier.precision import spectral_precision
-from training.protocols import partial_correlation_centred
+from identifier.baselines import partial_correlation_centred
 
 
 def laplacian_mle(states: torch.Tensor, iterations: int = 300, lr: float = 0.05) -> torch.Tensor:

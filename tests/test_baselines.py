@@ -14,7 +14,11 @@ FUNCS = [
     baselines.kalofolias,
     baselines.distance_threshold,
     baselines.partial_correlation,
+    baselines.partial_correlation_centred,
     baselines.var1_least_squares,
+    baselines.neg_mean_distance,
+    baselines.acceleration_regression,
+    baselines.spectral_precision,
 ]
 
 
@@ -65,3 +69,42 @@ def test_rejects_bad_input() -> None:
         baselines.distance_threshold(torch.zeros(4, 2))
     with pytest.raises(ValueError, match="radius must be > 0, got -1"):
         baselines.distance_threshold(torch.zeros(3, 4, 2), radius=-1.0)
+
+
+def _consensus_positions(adj: torch.Tensor, steps: int, g: torch.Generator) -> torch.Tensor:
+    """(n, steps, 2) positions of ``a = −(L + 0.5 I) x − 2 v + noise`` (Euler, Δ = 0.04)."""
+    n = adj.shape[0]
+    lap = torch.diag(adj.sum(1)) - adj + 0.5 * torch.eye(n, dtype=adj.dtype)
+    x = torch.randn(n, 2, generator=g, dtype=adj.dtype)
+    v = torch.zeros_like(x)
+    out = []
+    for _ in range(steps):
+        out.append(x)
+        a = -lap @ x - 2.0 * v + torch.randn(n, 2, generator=g, dtype=adj.dtype)
+        v = v + 0.04 * a
+        x = x + 0.04 * v
+    return torch.stack(out, dim=1)
+
+
+def test_acceleration_regression_ranks_a_consensus_graph_and_ignores_units() -> None:
+    g = torch.Generator().manual_seed(4)
+    n = 10
+    adj = (torch.rand(n, n, generator=g) < 0.3).double().triu(1)
+    adj = adj + adj.T
+    x = _consensus_positions(adj, 8000, g)
+    scores = baselines.acceleration_regression(x)
+    assert auroc(scores, adj).item() > 0.99
+    assert torch.allclose(baselines.acceleration_regression(100.0 * x), scores, atol=1e-8)
+    # A first-order law is not what drives these robots: its variant ranks no better.
+    first = baselines.acceleration_regression(x, first_order=True)
+    assert auroc(first, adj).item() < auroc(scores, adj).item()
+
+
+def test_spectral_precision_thresholded_is_a_zero_one_cut_of_its_scores() -> None:
+    x = torch.randn(2, 8, 300, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(5))
+    scores = baselines.spectral_precision(x)
+    cut = baselines.spectral_precision(x, threshold=0.5)
+    assert set(cut.unique().tolist()) <= {0.0, 1.0}
+    assert torch.equal(cut, (scores > 0.5).double())
+    with pytest.raises(ValueError, match="threshold must be a finite float, got nan"):
+        baselines.spectral_precision(x, threshold=float("nan"))

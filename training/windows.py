@@ -54,6 +54,17 @@ def draw_episode(env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator
     return Episode(n_robots=n, seed=seed, options=options)
 
 
+def persistent_outages(
+    n: int, fraction: float, rng: np.random.Generator
+) -> list[tuple[int, int, int, int]]:
+    """A random ``fraction`` of all robot pairs, each down for the whole episode."""
+    i, j = np.triu_indices(n, 1)
+    k = round(fraction * i.size)
+    chosen = np.sort(rng.choice(i.size, size=k, replace=False))
+    forever = 2**31 - 1
+    return [(int(i[c]), int(j[c]), 0, forever) for c in chosen]
+
+
 def draw_team(
     env_name: EnvName, cfg: EpisodeConfig, rng: np.random.Generator, count: int
 ) -> list[Episode]:
@@ -241,5 +252,6 @@ __all__ = [
     "gaussian_batch",
     "gaussian_window",
     "make_env",
+    "persistent_outages",
     "record_episode",
 ]

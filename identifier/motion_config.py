@@ -1,0 +1,73 @@
+"""Configuration of the motion-aware encoder (:class:`identifier.motion_encoder.MotionEncoder`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["MotionConfig"]
+
+
+def _check_int(name: str, value: object, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"motion.{name} must be an int >= {low}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """The motion encoder's parts: fixed regressions, the learned local basis, the pair network.
+
+    Every field is validated at construction (ValueError naming the field and the value).
+    """
+
+    neighbours: int = 12
+    """k: candidates per robot (nearest by window-mean distance) of the learned local
+    regression; ``min(k, n − 1)`` are used."""
+    basis: int = 2
+    """K: learned message functions per motion channel: the local regression of robot i's
+    acceleration uses, per candidate j, ``Δx_ij, Δv_ij, g_1(r_ij)Δx_ij … g_K(r_ij)Δx_ij,
+    h_1(r_ij)Δv_ij … h_K(r_ij)Δv_ij`` (0: the fixed linear terms only)."""
+    basis_hidden: int = 16
+    """Hidden width of the message-function network (inputs: log distances)."""
+    local_samples: int = 256
+    """At most this many frames (evenly spaced) enter the local regression (its cost is
+    linear in them; the global regressions always use every frame)."""
+    local_ridge: float = 1e-3
+    """Tikhonov weight of the local regression (on its normalised Gram matrix)."""
+    hidden: int = 64
+    """Width of the pair network."""
+    node_rounds: int = 1
+    """Rounds of pair → robot → pair aggregation in the pair network (0: pairs alone)."""
+    use_global: bool = True
+    """Feed the global acceleration and velocity regressions' t-statistics (fixed statistics)."""
+    use_local: bool = True
+    """Feed the learned local regression (learned message functions)."""
+    use_precision: bool = True
+    """Feed the spectral-precision scores (fixed statistic, for i.i.d. or slow signals)."""
+    use_distance: bool = True
+    """Feed the window-mean distances (in units of the window's nearest-neighbour distance)."""
+
+    def __post_init__(self) -> None:
+        """Validate every field (ValueError naming the field and the value)."""
+        _check_int("neighbours", self.neighbours, 1)
+        _check_int("basis", self.basis, 0)
+        _check_int("basis_hidden", self.basis_hidden, 1)
+        _check_int("local_samples", self.local_samples, 3)
+        _check_int("hidden", self.hidden, 1)
+        _check_int("node_rounds", self.node_rounds, 0)
+        ridge = self.local_ridge
+        ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
+        if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
+            raise ValueError(f"motion.local_ridge must be a finite float > 0, got {ridge!r}")
+        for name in ("use_global", "use_local", "use_precision", "use_distance"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")
+        if not (self.use_global or self.use_local or self.use_precision or self.use_distance):
+            raise ValueError(
+                "motion: at least one of use_global, use_local, use_precision, "
+                "use_distance must be True, got all False"
+            )
+        if self.basis > 0 and not self.use_local:
+            raise ValueError(
+                f"motion.basis = {self.basis} does nothing with use_local = False; set basis = 0"
+            )

@@ -1,0 +1,134 @@
+"""The motion-aware identifier: graph properties, equivariance, unit-free ranking, gradients."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import pytest
+import torch
+
+from identifier import GraphIdentifier, IdentifierConfig
+from identifier.checkpoint import save_checkpoint
+from identifier.motion_config import MotionConfig
+
+
+def _model(**motion: object) -> GraphIdentifier:
+    torch.manual_seed(0)
+    cfg = IdentifierConfig.motion_aware()
+    if motion:
+        cfg = dataclasses.replace(cfg, motion=MotionConfig(**motion))  # type: ignore[arg-type]
+    model = GraphIdentifier(cfg).double().eval()
+    with torch.no_grad():  # leave the zero-initialised start: every block then matters
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return model
+
+
+def _windows(bsz: int, n: int, d: int, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(bsz, n, d, 2, generator=g, dtype=torch.float64).cumsum(2)
+
+
+def test_output_is_a_graph() -> None:
+    adj = _model()(_windows(2, 9, 30))
+    assert adj.shape == (2, 9, 9)
+    assert torch.isfinite(adj).all() and (adj >= 0).all()
+    assert torch.allclose(adj, adj.transpose(1, 2))
+    assert (torch.diagonal(adj, dim1=1, dim2=2) == 0).all()
+
+
+def test_permutation_equivariant() -> None:
+    model, x = _model(), _windows(2, 10, 25)
+    perm = torch.randperm(10, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        a, b = model(x), model(x[:, perm])
+    assert torch.allclose(b, a[:, perm][:, :, perm], atol=1e-9)
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1e3])
+def test_ranking_does_not_depend_on_units(scale: float) -> None:
+    """Positions in mm or km give the same identified graph (so the same ranking)."""
+    model, x = _model(), _windows(2, 12, 40)
+    with torch.no_grad():
+        a, b = model(x), model(scale * x + 5.0)
+    assert torch.allclose(a, b, rtol=1e-6, atol=1e-9)
+    i, j = torch.triu_indices(12, 12, 1)
+    assert torch.equal(torch.argsort(a[:, i, j]), torch.argsort(b[:, i, j]))
+
+
+def test_batch_of_one_matches_the_batch() -> None:
+    model, x = _model(), _windows(3, 7, 20)
+    with torch.no_grad():
+        full = model(x)
+        single = model(x[1:2])
+    assert torch.allclose(full[1:2], single, atol=1e-10)
+
+
+def test_gradients_reach_every_learned_part() -> None:
+    model = _model().train()
+    out = model.identify(_windows(2, 8, 30))
+    (out.adj.sum() + out.logits.sum()).backward()
+    enc = model.encoder
+    parts = {
+        "message basis": enc.basis.net[0].weight,
+        "pair network": enc.pairs.embed[0].weight,
+        "pair rounds": enc.pairs.rounds[0][0].weight,
+        "alpha head": enc.head_alpha[0].weight,
+        "calibration": model.pairwise.slope,
+    }
+    for name, p in parts.items():
+        assert p.grad is not None and float(p.grad.abs().sum()) > 0, name
+
+
+@pytest.mark.parametrize(
+    ("states", "message"),
+    [
+        (torch.zeros(1, 4, 2, 2), "at least 3 frames for the motion encoder, got d = 2"),
+        (
+            torch.full((1, 4, 5, 2), float("nan")),
+            "states must be finite, got a tensor containing nan",
+        ),
+    ],
+)
+def test_rejects_bad_windows(states: torch.Tensor, message: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        _model()(states.double())
+
+
+def test_checkpoint_round_trip(tmp_path) -> None:
+    model = _model(neighbours=5, basis=1)
+    path = save_checkpoint(tmp_path / "m.pt", model)
+    back = GraphIdentifier.from_checkpoint(path).double().eval()
+    assert back.config == model.config
+    x = _windows(1, 8, 20)
+    with torch.no_grad():
+        assert torch.allclose(back(x), model(x))
+
+
+def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
+    model = _model()
+    view = model.with_solver(iterations=7)
+    assert view.config.solver_iterations == 7
+    assert model.config.solver_iterations == IdentifierConfig.motion_aware().solver_iterations
+    assert view.encoder is model.encoder
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"neighbours": 0}, "motion.neighbours must be an int >= 1, got 0"),
+        ({"basis": -1}, "motion.basis must be an int >= 0, got -1"),
+        ({"local_ridge": 0.0}, "motion.local_ridge must be a finite float > 0, got 0.0"),
+        ({"use_global": 1}, "motion.use_global must be a bool, got 1"),
+        ({"use_local": False}, "motion.basis = 2 does nothing with use_local = False"),
+        (
+            {"use_global": False, "use_local": False, "use_precision": False,
+             "use_distance": False, "basis": 0},
+            "at least one of use_global, use_local, use_precision, use_distance",
+        ),
+    ],
+)  # fmt: skip
+def test_motion_config_validates(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        MotionConfig(**kwargs)
