@@ -20,13 +20,13 @@ class MotionConfig:
     Every field is validated at construction (ValueError naming the field and the value).
     """
 
-    neighbours: int = 12
+    neighbours: int = 16
     """k: candidates per robot (nearest by window-mean distance) of the learned local
     regression; ``min(k, n − 1)`` are used."""
-    basis: int = 2
-    """K: learned message functions per motion channel: the local regression of robot i's
-    acceleration uses, per candidate j, ``Δx_ij, Δv_ij, g_1(r_ij)Δx_ij … g_K(r_ij)Δx_ij,
-    h_1(r_ij)Δv_ij … h_K(r_ij)Δv_ij`` (0: the fixed linear terms only)."""
+    basis: int = 1
+    """K: learned messages ``g_k(r_ij)Δx_ij + h_k(r_ij)Δv_ij`` per candidate j in the local
+    regression of robot i's acceleration (one gain each); 0: the fixed linear messages
+    ``Δx_ij, Δv_ij`` instead."""
     basis_hidden: int = 16
     """Hidden width of the message-function network (inputs: log distances)."""
     local_samples: int = 256

@@ -6,10 +6,11 @@ Blocks (each pair feature is symmetrised as ``F_ij + F_ji`` and ``|F_ij − F_ji
    t-statistics of the global acceleration regression (second differences on every position and
    the own velocity) and of its first-order variant; the spectral-precision scores; window-mean
    and minimum distances in units of the window's nearest-neighbour distance;
-2. **learned local regression**: robot i's acceleration regressed on per-candidate messages
-   ``Δx_ij, Δv_ij, g_k(r_ij)Δx_ij, h_k(r_ij)Δv_ij`` for its k nearest robots, with learned message
-   functions g, h of the distance (the law's shape, e.g. flocking's bump-weighted gradient);
-   its t-statistics tell which neighbours' motion actually enters i's acceleration;
+2. **learned local regression**: robot i's acceleration regressed on one learned message per
+   candidate, ``g(r_ij)Δx_ij + h(r_ij)Δv_ij``, for its k nearest robots, with message functions
+   g, h of the distance learned end to end (the law's shape, e.g. flocking's bump-weighted
+   gradient and velocity consensus); one gain per candidate, so its t-statistic tells whether
+   that neighbour's motion actually enters i's acceleration;
 3. **pair network**: an MLP on the pair features and window context (frames, robots, motion
    smoothness), with rounds of pair → robot → pair aggregation (a learned prior over graphs);
    its logit s_ij gives Algorithm 1's input ``Y_ij = exp(−s_ij)`` and two heads give α, β.
@@ -26,6 +27,7 @@ import math
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from identifier.edges import offdiag_mask
 from identifier.encoder import mlp
@@ -72,7 +74,8 @@ def pair_feature_count(cfg: MotionConfig) -> int:
     if cfg.use_global:
         width += 4  # acceleration and velocity regressions, each symmetrised
     if cfg.use_local:
-        width += 2 * (2 + 2 * cfg.basis) + 1  # t-statistics symmetrised + candidate count
+        messages = cfg.basis if cfg.basis > 0 else 2
+        width += 2 * messages + 1  # t-statistics symmetrised + candidate count
     if cfg.use_precision:
         width += 1
     if cfg.use_distance:
@@ -118,31 +121,35 @@ def local_regression(
     basis: MessageBasis | None,
     nn_scale: torch.Tensor,
     ridge: float,
-) -> torch.Tensor:
+) -> tuple[torch.Tensor, torch.Tensor]:
     """t-statistics of every message of every candidate in each robot's acceleration equation.
 
-    Robot i: ``acc_i = Σ_{j∈N_i} Σ_m c_ijm msg_ijm + a_i x_i + b_i v_i + o_i`` with messages
-    ``msg = [Δx, Δv, g_1Δx, …, g_KΔx, h_1Δv, …, h_KΔv]`` (shared by the axes), ridge-solved.
+    Robot i: ``acc_i = Σ_{j∈N_i} Σ_m c_ijm msg_ijm + a_i x_i + b_i v_i + o_i`` (shared by the
+    axes), ridge-solved, with one gain per candidate and message: the learned messages
+    ``msg_m = g_m(r_ij) Δx_ij + h_m(r_ij) Δv_ij`` (the law's shape, shared by every pair), or the
+    linear messages ``Δx, Δv`` when ``basis`` is None. Few unknowns per robot (k·m + 4), so
+    short windows (tens of frames) still determine them.
 
     Args:
         pos, vel, acc: (B, n, T, s) finite differences.
         nbr: (B, n, k) candidate ids (not i itself).
-        basis: the learned message functions, or None (linear messages only).
+        basis: the learned message functions, or None (linear messages).
         nn_scale: (B,) nearest-neighbour distance scale of each window.
         ridge: Tikhonov weight on the normalised Gram matrix.
 
     Returns:
-        (B, n, k, m) t-statistics, m = 2 + 2K, and (B, n) each equation's R² (uncentred).
+        (B, n, k, m) t-statistics (m = K, or 2 for the linear messages), and (B, n) each
+        equation's R² (uncentred).
     """
     bsz, n, t, s = pos.shape
     k = nbr.shape[-1]
     dx = _gather_robots(pos, nbr) - pos.unsqueeze(2)  # (B, n, k, T, s)
     dv = _gather_robots(vel, nbr) - vel.unsqueeze(2)
-    msgs = [dx, dv]
-    if basis is not None:
+    if basis is None:
+        msgs = [dx, dv]
+    else:
         g, h = basis(dx.norm(dim=-1), nn_scale)
-        msgs += [g[..., m, None] * dx for m in range(basis.basis)]
-        msgs += [h[..., m, None] * dv for m in range(basis.basis)]
+        msgs = [g[..., m, None] * dx + h[..., m, None] * dv for m in range(basis.basis)]
     m = len(msgs)
     cols = torch.stack(msgs, dim=3).reshape(bsz, n, k * m, t * s)
     eye = torch.eye(s, dtype=pos.dtype, device=pos.device)
@@ -189,29 +196,88 @@ def _context(x: torch.Tensor) -> torch.Tensor:
 
 
 class PairNetwork(nn.Module):
-    """Pair features -> symmetric logits, with rounds of pair → robot → pair aggregation."""
+    """Pair features -> symmetric logits, with rounds of pair → robot → pair aggregation.
+
+    ``logit = w(c)·z + out(e)`` with ``z`` the features standardised by two buffers
+    (per-channel mean and scale, set by :meth:`fit_linear_readout`), ``w(c)·z`` a linear
+    read-out whose weights depend linearly on the window context c (the first
+    :data:`CONTEXT` features: which statistics to trust depends on the kind of window) and
+    ``e`` the pair embedding after the aggregation rounds; ``out`` starts at zero, so the
+    network starts as its read-out and learns corrections.
+    """
+
+    feat_mean: torch.Tensor
+    feat_scale: torch.Tensor
 
     def __init__(self, width: int, hidden: int, rounds: int) -> None:
         super().__init__()
+        self.register_buffer("feat_mean", torch.zeros(width))
+        self.register_buffer("feat_scale", torch.ones(width))
         self.embed = mlp((width, hidden, hidden), out_tanh=True)
         self.rounds = nn.ModuleList(
             mlp((3 * hidden, hidden, hidden), out_tanh=False, zero_last=True) for _ in range(rounds)
         )
         self.out = nn.Linear(hidden, 1)
-        self.skip = nn.Linear(width, 1, bias=False)  # a linear read-out of the features
+        nn.init.zeros_(self.out.weight)
+        nn.init.zeros_(self.out.bias)
+        self.skip = nn.Linear(width * (1 + CONTEXT), 1, bias=False)  # the read-out w(c)·z
         nn.init.zeros_(self.skip.weight)
 
     def forward(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) symmetric features -> (B, n, n) symmetric logits."""
         n = feats.shape[1]
         off = offdiag_mask(n, dtype=feats.dtype, device=feats.device)
-        e = self.embed(feats)
+        z = (feats - self.feat_mean) / self.feat_scale
+        e = self.embed(z)
         for layer in self.rounds:
             h = (e * off[..., None]).sum(2) / (n - 1)  # (B, n, hidden): each robot's pairs
             hi, hj = h.unsqueeze(2), h.unsqueeze(1)
             e = e + layer(torch.cat([e, hi + hj, hi * hj], dim=-1))
-        logit = (self.out(e) + self.skip(feats)).squeeze(-1)
+        logit = (self.out(e) + self.skip(self.readout_inputs(z))).squeeze(-1)
         return 0.5 * (logit + logit.transpose(1, 2))
+
+    @staticmethod
+    def readout_inputs(z: torch.Tensor) -> torch.Tensor:
+        """(..., width) standardised features -> (..., width·(1 + C)) ``[z, c_1 z, …, c_C z]``."""
+        ctx = z[..., :CONTEXT]
+        return torch.cat([z, (ctx.unsqueeze(-1) * z.unsqueeze(-2)).flatten(-2)], dim=-1)
+
+    @torch.no_grad()
+    def fit_linear_readout(
+        self, feats: torch.Tensor, labels: torch.Tensor, *, steps: int = 300, lr: float = 0.05
+    ) -> float:
+        """Set the feature scale from data and fit the linear read-out by logistic regression.
+
+        A deterministic warm start (full-batch Adam from zero weights), so the network begins
+        as the best linear combination of its features and its nonlinear part learns the rest.
+
+        Args:
+            feats: (P, width) pair features (e.g. every pair i < j of some training windows).
+            labels: (P,) soft labels in [0, 1].
+            steps: full-batch optimisation steps.
+            lr: their learning rate.
+
+        Returns:
+            The final mean binary cross-entropy.
+        """
+        mean = feats.mean(0)
+        scale = feats.std(0).clamp_min(1e-3)
+        self.feat_mean.copy_(mean)
+        self.feat_scale.copy_(scale)
+        z = self.readout_inputs((feats - mean) / scale)
+        w = torch.zeros(z.shape[1], dtype=feats.dtype, requires_grad=True)
+        b = torch.zeros((), dtype=feats.dtype, requires_grad=True)
+        opt = torch.optim.Adam([w, b], lr=lr)
+        loss = torch.zeros(())
+        with torch.enable_grad():
+            for _ in range(steps):
+                opt.zero_grad()
+                loss = F.binary_cross_entropy_with_logits(z @ w + b, labels)
+                loss.backward()
+                opt.step()
+        self.skip.weight.copy_(w.detach().unsqueeze(0))
+        self.out.bias.copy_(b.detach().reshape(1))
+        return float(loss)
 
 
 class MotionEncoder(nn.Module):
@@ -246,11 +312,11 @@ class MotionEncoder(nn.Module):
         with torch.no_grad():
             if cfg.use_global:  # fixed statistics in float64: long windows, ill-conditioned
                 x64 = x.double()
-                acc = acceleration_regression(x64)
+                fit = acceleration_regression(x64)
                 vel_t = velocity_regression(x64).tstat
-                stacked = torch.stack((acc.tstat, vel_t), dim=-1).to(x.dtype)
+                stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(x.dtype)
                 parts.append(_symmetric(_slog(stacked)))
-                global_r2 = acc.r2.mean(-1).to(x.dtype)
+                global_r2 = fit.r2.mean(-1).to(x.dtype)
             if cfg.use_precision:
                 q = normalized_scores(spectral_precision(x)).to(x.dtype)
                 parts.append(torch.tanh(q).unsqueeze(-1))

@@ -21,9 +21,9 @@ from torch.nn import functional as F
 
 import envs
 from identifier import GraphIdentifier
+from identifier.baselines import partial_correlation_centred
 from identifier.metrics import auroc, f1_at_k, l1_sum
 from identifier.precision import spectral_precision
-from identifier.baselines import partial_correlation_centred
 
 
 def laplacian_mle(states: torch.Tensor, iterations: int = 300, lr: float = 0.05) -> torch.Tensor:

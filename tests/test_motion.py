@@ -101,6 +101,6 @@ def test_local_regression_singles_out_the_interacting_neighbour() -> None:
     nbr = torch.tensor([[[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]])
     tstat, r2 = local_regression(pos, vel, acc, nbr, None, torch.ones(1), 1e-6)
     assert bool(((r2 > 0) & (r2 <= 1)).all())
-    assert tstat.shape == (1, 4, 3, 2)
+    assert tstat.shape == (1, 4, 3, 2)  # the linear messages Δx, Δv
     dx_t = tstat[0, 0, :, 0].abs()
     assert dx_t[0] > 10.0 * dx_t[1:].max()

@@ -121,7 +121,7 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ({"basis": -1}, "motion.basis must be an int >= 0, got -1"),
         ({"local_ridge": 0.0}, "motion.local_ridge must be a finite float > 0, got 0.0"),
         ({"use_global": 1}, "motion.use_global must be a bool, got 1"),
-        ({"use_local": False}, "motion.basis = 2 does nothing with use_local = False"),
+        ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
         (
             {"use_global": False, "use_local": False, "use_precision": False,
              "use_distance": False, "basis": 0},
