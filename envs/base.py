@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Protocol
 
 import gymnasium
 import numpy as np
-from gymnasium.utils import seeding
+from gymnasium.utils import EzPickle, seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from typing_extensions import override
@@ -53,8 +53,15 @@ class GroundTruthEnv(Protocol):
     def adjacency(self) -> F64: ...  # (n, n)
 
 
-class SwarmEnv(ParallelEnv[str, F32, F32]):
+class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     """Base class; subclasses define the graph, spawn, rewards and episode options.
+
+    Pickling (and ``copy.copy`` / ``copy.deepcopy``) goes through the constructor arguments, as
+    for PettingZoo's own envs (``gymnasium.utils.EzPickle``; subclasses call
+    ``EzPickle.__init__`` with their arguments): a copy is a new, not yet reset env with its
+    own unseeded RNG stream, so the copies a vectorising library makes (SuperSuit's
+    ``concat_vec_envs_v1``, SB3's ``SubprocVecEnv``) spawn different episodes unless each is
+    seeded. A ``max_cycles`` set after construction is kept.
 
     Observation of robot i (float32, always inside its Box): own ``(x, y, vx, vy)`` (position
     relative to the robot's own target, zero for flocking) followed by ``n_neighbors`` slots
@@ -109,6 +116,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
         self._keys: dict[str, Any] = dict.fromkeys(self.possible_agents)
+
+    @override
+    def __getstate__(self) -> dict[str, Any]:
+        state = EzPickle.__getstate__(self)  # the constructor arguments, nothing else
+        state["_ezpickle_kwargs"] = {**state["_ezpickle_kwargs"], "max_cycles": self.max_cycles}
+        return state
 
     def _build_spaces(self) -> None:
         spaces = build_spaces(self._config, self.possible_agents)

@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium.utils import EzPickle
 from numpy.typing import NDArray
 from typing_extensions import override
 
@@ -74,6 +75,9 @@ class FlockingEnv(SwarmEnv):
         render_mode: str | None = None,
         **config_overrides: Any,
     ) -> None:
+        EzPickle.__init__(
+            self, n_robots, max_cycles=max_cycles, render_mode=render_mode, **config_overrides
+        )
         config = make_config(FlockingConfig, config_overrides)
         super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
         # Last step's K nearest per robot: where the compiled K-nearest search starts looking

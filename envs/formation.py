@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium.utils import EzPickle
 from numpy.typing import NDArray
 from typing_extensions import override
 
@@ -64,6 +65,9 @@ class FormationEnv(SwarmEnv):
         render_mode: str | None = None,
         **config_overrides: Any,
     ) -> None:
+        EzPickle.__init__(
+            self, n_robots, p=p, max_cycles=max_cycles, render_mode=render_mode, **config_overrides
+        )
         config = make_config(FormationConfig, {"p": p, **config_overrides})
         super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
         self._adj = np.zeros((n_robots, n_robots))
