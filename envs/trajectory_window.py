@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any, Final, Literal
 
 import numpy as np
+from gymnasium.utils import EzPickle
 from numpy.typing import NDArray
 from pettingzoo.utils import BaseParallelWrapper
 from pettingzoo.utils.env import ParallelEnv
@@ -15,7 +16,7 @@ __all__ = ["TrajectoryWindow"]
 F64 = NDArray[np.float64]
 
 
-class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
+class TrajectoryWindow(BaseParallelWrapper[str, Any, Any], EzPickle):
     """Keep the last ``length`` joint states and ground-truth graphs of a swarm env.
 
     The wrapper reads ``env.unwrapped.joint_state()`` ((n, s) states) and
@@ -30,6 +31,16 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
         target: ``"mean"``: the target graph is the mean of the ``length`` graphs in the window;
             ``"last"``: the graph at the newest state.
         state_dims: Which state columns go into the window (default positions x, y).
+        infos: Also deliver the window through ``infos``, so that it leaves any vectorised env
+            (SuperSuit, TorchRL, processes): once ``ready``, every agent's info dict of each
+            ``step`` (and of ``reset`` when ``length == 1``) gets ``"window"``, the (n, d, s_id)
+            states, and ``"graph"``, the (n, n) target graph, the same read-only arrays for
+            every agent. Only agents that already have an info entry get one (never a dead
+            agent), and the step that truncates the episode carries its final window, so an
+            auto-resetting vector env does not lose it. Off by default: infos stay empty.
+
+    Pickling goes through the constructor arguments (as the envs): a copy wraps a fresh copy
+    of the env with an empty buffer.
 
     Example:
         >>> import envs
@@ -52,8 +63,12 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
         *,
         target: Literal["mean", "last"] = "mean",
         state_dims: tuple[int, ...] = (0, 1),
+        infos: bool = False,
     ) -> None:
         super().__init__(env)
+        EzPickle.__init__(self, env, length, target=target, state_dims=state_dims, infos=infos)
+        if not isinstance(infos, bool):
+            raise ValueError(f"infos must be a bool, actual value: {infos!r}")
         if isinstance(length, bool) or not isinstance(length, int | np.integer) or length < 1:
             raise ValueError(f"length must be an int >= 1, actual value: {length!r}")
         if target not in ("mean", "last"):
@@ -81,6 +96,7 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
         self._states = np.zeros((self.length, n, len(dims)))  # ring buffer (d, n, s_id)
         self._graphs = np.zeros((self.length, n, n))  # ring buffer (d, n, n)
         self._count = 0  # states buffered since reset (saturates nowhere; ring uses modulo)
+        self.infos: Final[bool] = infos
 
     @property
     def ready(self) -> bool:
@@ -126,15 +142,31 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any]):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
-        result = self.env.reset(seed=seed, options=options)
+        obs, infos = self.env.reset(seed=seed, options=options)
         self._count = 0
         self._push()
-        return result
+        if self.infos:
+            self._add_window(infos)
+        return obs, infos
 
     @override
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
-        result = self.env.step(actions)
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
         self._push()
-        return result
+        if self.infos:
+            self._add_window(infos)
+        return obs, rewards, terms, truncs, infos
+
+    def _add_window(self, infos: dict[str, Any]) -> None:
+        """Put the current window into each agent's info dict in place (once ready)."""
+        if not self.ready or not infos:
+            return
+        states, adj = self.window()
+        states.flags.writeable = adj.flags.writeable = False
+        for agent, info in infos.items():
+            if isinstance(info, dict):
+                info["window"], info["graph"] = states, adj
+            else:  # None or another non-dict value: replaced by a dict
+                infos[agent] = {"window": states, "graph": adj}
