@@ -35,6 +35,7 @@ from envs.graphs import (
 )
 from envs.policies import FlockingPolicy, FormationPolicy
 from envs.trajectory_window import TrajectoryWindow
+from envs.vector import SwarmVectorEnv
 
 __all__ = [
     "FlockingConfig",
@@ -46,6 +47,7 @@ __all__ = [
     "Geometry",
     "SwarmConfig",
     "SwarmEnv",
+    "SwarmVectorEnv",
     "TrajectoryWindow",
     "bump",
     "bump_adjacency",
