@@ -1,13 +1,13 @@
 """Swarm environments: PettingZoo flocking/formation robots in pymunk, plus ground-truth graphs.
 
 ``import envs`` registers ``swarmgraph/flocking-v0`` and ``swarmgraph/formation-v0`` with
-``pettingzoo.register``, so ``pettingzoo.make("parallel", "swarmgraph/flocking-v0", n_robots=8)``
-builds a :class:`FlockingEnv`. This package never imports torch or rerun.
+``pettingzoo.register``, for both kinds: ``pettingzoo.make("parallel",
+"swarmgraph/flocking-v0", n_robots=8)`` builds a :class:`FlockingEnv`, ``pettingzoo.make("aec",
+...)`` its AEC form (:mod:`envs.registration`). Without ``import envs`` first, PettingZoo raises
+``NamespaceNotFound``. This package never imports torch or rerun.
 """
 
 from __future__ import annotations
-
-import pettingzoo
 
 from envs.base import Geometry, SwarmEnv
 from envs.config import FlockingConfig, FormationConfig, SwarmConfig
@@ -34,6 +34,7 @@ from envs.graphs import (
     to_adjacency,
 )
 from envs.policies import FlockingPolicy, FormationPolicy
+from envs.registration import register_all
 from envs.trajectory_window import TrajectoryWindow
 from envs.vector import SwarmVectorEnv
 
@@ -67,10 +68,4 @@ __all__ = [
     "to_adjacency",
 ]
 
-_REGISTRY = {
-    "swarmgraph/flocking-v0": ("envs.flocking:FlockingEnv", 150),
-    "swarmgraph/formation-v0": ("envs.formation:FormationEnv", 150),
-}
-for _env_id, (_entry_point, _max_cycles) in _REGISTRY.items():
-    if _env_id not in pettingzoo.parallel_registry:  # re-import (e.g. importlib.reload) is quiet
-        pettingzoo.register("parallel", _env_id, entry_point=_entry_point, max_cycles=_max_cycles)
+register_all()

@@ -79,6 +79,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     }
     state_dim: ClassVar[int] = 4
     """Columns of :meth:`joint_state`: x, y (m), vx, vy (m/s)."""
+    reset_options: ClassVar[tuple[str, ...]] = ("link_drop_prob", "outages")
+    """Keys ``reset(options=...)`` accepts (subclasses add theirs); any other key raises."""
+    _IGNORED_OPTIONS: ClassVar[frozenset[str]] = frozenset({"options"})
+    """Accepted and ignored: PettingZoo's API tests probe ``reset(options={"options": 1})``."""
 
     def __init__(
         self, n_robots: int, *, max_cycles: int, render_mode: str | None, config: SwarmConfig
@@ -245,7 +249,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
-        options = options if isinstance(options, Mapping) else {}
+        options = self._check_options(options)
         self._config = self._episode_config(options)
         if "link_drop_prob" in options:
             prob = check_drop_prob(options["link_drop_prob"], "link_drop_prob option")
@@ -260,6 +264,20 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self._cycles = 0
         geom = self._update(self._world.read())
         return self._observations(geom), {a: {} for a in self.agents}
+
+    def _check_options(self, options: Any) -> Mapping[str, Any]:
+        """``options`` as a mapping; raises ValueError naming an unknown key or a bad type."""
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = [k for k in options if k not in self.reset_options + tuple(self._IGNORED_OPTIONS)]
+        if unknown:
+            raise ValueError(
+                f"unknown reset option {unknown[0]!r} for {type(self).__name__}; "
+                f"known options: {', '.join(self.reset_options)}"
+            )
+        return options
 
     @override
     def step(

@@ -48,8 +48,8 @@ class FlockingEnv(SwarmEnv):
     authors' point-mass simulation does); set ``c1=c2=0`` for a free α-lattice.
 
     Episode options (``reset(options=...)``): ``desired_distance``, ``spawn_size``,
-    ``comm_radius``, ``link_drop_prob``, ``outages``; they last one episode, unknown keys are
-    ignored.
+    ``comm_radius``, ``link_drop_prob``, ``outages``; they last one episode, and an unknown key
+    raises ValueError naming it.
 
     Example:
         >>> import envs
@@ -64,6 +64,7 @@ class FlockingEnv(SwarmEnv):
     """
 
     metadata: ClassVar[dict[str, Any]] = {**SwarmEnv.metadata, "name": "flocking_v0"}
+    reset_options: ClassVar[tuple[str, ...]] = (*EPISODE_OPTIONS, *SwarmEnv.reset_options)
     _config: FlockingConfig
     _base_config: FlockingConfig
 

@@ -53,6 +53,7 @@ class FormationEnv(SwarmEnv):
     """
 
     metadata: ClassVar[dict[str, Any]] = {**SwarmEnv.metadata, "name": "formation_v0"}
+    reset_options: ClassVar[tuple[str, ...]] = ("p", "adjacency", *SwarmEnv.reset_options)
     _config: FormationConfig
     _base_config: FormationConfig
 

@@ -146,7 +146,7 @@ def test_reset_options_last_one_episode_and_are_validated() -> None:
     env.reset(seed=0, options={"desired_distance": 1.0, "spawn_size": 1.0, "comm_radius": 1.5})
     assert (env.config.desired_distance, env.config.comm_radius) == (1.0, 1.5)
     assert np.abs(env.joint_state()[:, :2]).max() <= 0.5
-    env.reset(seed=0, options={"options": 1})  # unknown keys are tolerated
+    env.reset(seed=0, options={"options": 1})  # PettingZoo's API-test probe is accepted
     assert env.config == envs.FlockingConfig(spawn_size=2.0)
     with pytest.raises(
         ValueError, match=re.escape("comm_radius must be a finite float > 0, got -2")

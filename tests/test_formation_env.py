@@ -66,8 +66,11 @@ def test_reset_options_p_and_adjacency() -> None:
     assert env.config.p == 0.5  # options last one episode
     ring = np.roll(np.eye(5), 1, axis=1)
     ring = ring + ring.T
-    env.reset(seed=0, options={"adjacency": ring, "unknown": 1})
+    env.reset(seed=0, options={"adjacency": ring})
     np.testing.assert_array_equal(env.adjacency(), ring)
+    # issue 13: a misspelt key used to be ignored silently; it now raises, naming the key
+    with pytest.raises(ValueError, match="unknown reset option 'unknown' for FormationEnv"):
+        env.reset(seed=0, options={"adjacency": ring, "unknown": 1})
     with pytest.raises(ValueError, match=re.escape("p must be in [0, 1], got 1.5")):
         env.reset(options={"p": 1.5})
     with pytest.raises(ValueError, match=re.escape("must have shape (5, 5), got shape (4, 4)")):
