@@ -35,7 +35,7 @@ from envs.geometry import Geometry, edges_to_dense, pos_diff
 from envs.io import build_spaces, check_accel, observations, parse_actions
 from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
-from envs.rendering import draw_frame
+from envs.rendering import HumanWindow, draw_frame
 
 __all__ = ["Edges", "Geometry", "GroundTruthEnv", "SwarmEnv", "pos_diff", "spawn_separated"]
 
@@ -73,7 +73,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "swarm_v0",
-        "render_modes": ["rgb_array"],
+        "render_modes": ["human", "rgb_array"],
         "is_parallelizable": True,
         "render_fps": 25,
     }
@@ -91,13 +91,14 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
             raise ValueError(f"n_robots must be an int >= 2, got {n_robots!r}")
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
             raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
-        if render_mode not in (None, "rgb_array", "human"):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
             )
         self.n_robots = n_robots
         self.max_cycles = max_cycles  # read in step: parallel_api_test overwrites it
         self.render_mode = render_mode
+        self._window: HumanWindow | None = None  # render_mode="human": opened on first render
         self._base_config = config
         self._config = config
         self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
@@ -324,17 +325,35 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
 
     @override
     def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode == "human":
-            warnings.warn("render_mode='human' is not supported; use 'rgb_array'", stacklevel=2)
+        """The current frame (:func:`envs.rendering.draw_frame`): ``"rgb_array"`` returns it,
+        (size, size, 3) uint8; ``"human"`` shows it in a matplotlib window and returns None.
+
+        None, with a warning, without a render mode; None before the first reset.
+        """
+        if self.render_mode is None:
+            warnings.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or "
+                "'human' to the constructor",
+                stacklevel=2,
+            )
             return None
-        if self.render_mode != "rgb_array" or self._geom is None:
+        if self._geom is None:
             return None
         cfg = self._config
-        return draw_frame(self._geom.pos, self._geom.adj, cfg.arena_size, cfg.robot_radius)
+        frame = draw_frame(self._geom.pos, self._geom.adj, cfg.arena_size, cfg.robot_radius)
+        if self.render_mode == "human":
+            if self._window is None:
+                self._window = HumanWindow(self.metadata["render_fps"])
+            self._window.show(frame)
+            return None
+        return frame
 
     @override
     def close(self) -> None:
         self._world = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     # ----- internals --------------------------------------------------------------------------
     def _from_packed(self, actions: Mapping[str, Any]) -> bool:
