@@ -250,12 +250,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
-        options = self._check_options(options)
-        self._config = self._episode_config(options)
-        if "link_drop_prob" in options:
-            prob = check_drop_prob(options["link_drop_prob"], "link_drop_prob option")
+        opts = self._check_options(options)
+        self._config = self._episode_config(opts)
+        if "link_drop_prob" in opts:
+            prob = check_drop_prob(opts["link_drop_prob"], "link_drop_prob option")
             self._config = dataclasses.replace(self._config, link_drop_prob=prob)
-        self._faults.set(options.get("outages", ()))
+        self._faults.set(opts.get("outages", ()))
         self._on_reset()
         pos = self._spawn()
         self._world = World(

@@ -130,7 +130,7 @@ def _scale_bar(frame: NDArray[np.uint8], scale: float) -> None:
                     left = x0 + (4 * c + gx) * cell
                     top = y0 + 8 + (4 - gy) * cell
                     block = np.mgrid[0:cell, 0:cell].reshape(2, -1).T[:, ::-1]
-                    _plot(frame, block + [left, top], _INK)
+                    _plot(frame, block + np.array([left, top]), _INK)
 
 
 def _line(frame: NDArray[np.uint8], p: F64, q: F64, color: NDArray[np.uint8]) -> None:

@@ -21,11 +21,11 @@ def test_frame_follows_the_team_with_a_margin() -> None:
     rng = np.random.default_rng(0)
     team = rng.uniform(-0.6, 0.6, (10, 2))
     no_edges = np.zeros((10, 10))
-    far = draw_frame(team + [3.5, -4.0], no_edges, 12.0, 0.05)  # off-centre in the arena
+    far = draw_frame(team + np.array([3.5, -4.0]), no_edges, 12.0, 0.05)  # off-centre in the arena
     here = draw_frame(team, no_edges, 12.0, 0.05)
     np.testing.assert_array_equal(far, here)  # the view moved with the team
     px = _robot_pixels(far)
-    centre, side = view_box(team, 0.5, 2.0)
+    _, side = view_box(team, 0.5, 2.0)
     scale = 399 / side
     margin_px = 0.5 * scale - 0.05 * scale - 1
     assert px.min() >= margin_px and px.max() <= 399 - margin_px
