@@ -85,7 +85,13 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     """Accepted and ignored: PettingZoo's API tests probe ``reset(options={"options": 1})``."""
 
     def __init__(
-        self, n_robots: int, *, max_cycles: int, render_mode: str | None, config: SwarmConfig
+        self,
+        n_robots: int,
+        *,
+        max_cycles: int,
+        render_mode: str | None,
+        config: SwarmConfig,
+        normalize: bool = False,
     ) -> None:
         if isinstance(n_robots, bool) or not isinstance(n_robots, int) or n_robots < 2:
             raise ValueError(f"n_robots must be an int >= 2, got {n_robots!r}")
@@ -95,7 +101,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
             )
+        if not isinstance(normalize, bool):
+            raise ValueError(f"normalize must be a bool, got {normalize!r}")
         self.n_robots = n_robots
+        self.normalize = normalize  # observations and actions in [-1, 1] (envs.scaling)
         self.max_cycles = max_cycles  # read in step: parallel_api_test overwrites it
         self.render_mode = render_mode
         self._window: HumanWindow | None = None  # render_mode="human": opened on first render

@@ -16,6 +16,7 @@ from envs import kernels, kernels_observations
 from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FlockingConfig, make_config
 from envs.neighbors import Pairs, radius_pairs, spawn_separated
+from envs.scaling import NormalizedIO
 
 __all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
 
@@ -24,7 +25,7 @@ EPISODE_OPTIONS = ("desired_distance", "spawn_size", "comm_radius")
 ``link_drop_prob`` and ``outages`` of :class:`envs.base.SwarmEnv`)."""
 
 
-class FlockingEnv(SwarmEnv):
+class FlockingEnv(NormalizedIO, SwarmEnv):
     """Flocking robots (the paper's flocking experiment, with real bodies and collisions).
 
     Robots spawn at rest, uniformly (and non-overlapping) in a ``spawn_size`` square centred on
@@ -74,13 +75,25 @@ class FlockingEnv(SwarmEnv):
         *,
         max_cycles: int = 150,
         render_mode: str | None = None,
+        normalize: bool = False,
         **config_overrides: Any,
     ) -> None:
         EzPickle.__init__(
-            self, n_robots, max_cycles=max_cycles, render_mode=render_mode, **config_overrides
+            self,
+            n_robots,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            normalize=normalize,
+            **config_overrides,
         )
         config = make_config(FlockingConfig, config_overrides)
-        super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
+        super().__init__(
+            n_robots,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            config=config,
+            normalize=normalize,
+        )
         # Last step's K nearest per robot: where the compiled K-nearest search starts looking
         # (a hint only; the observations do not depend on it).
         self._seeds = np.full((n_robots, config.n_neighbors), -1, dtype=np.intp)

@@ -15,13 +15,14 @@ from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FormationConfig, make_config
 from envs.graphs import erdos_renyi
 from envs.neighbors import edge_distances, spawn_separated
+from envs.scaling import NormalizedIO
 
 __all__ = ["FormationEnv"]
 
 F64 = NDArray[np.float64]
 
 
-class FormationEnv(SwarmEnv):
+class FormationEnv(NormalizedIO, SwarmEnv):
     """Robots holding a formation over a fixed random communication graph.
 
     At every reset an Erdős–Rényi graph G(n, p) is drawn from ``self.np_random`` (or taken from
@@ -64,13 +65,26 @@ class FormationEnv(SwarmEnv):
         p: float = 0.2,
         max_cycles: int = 150,
         render_mode: str | None = None,
+        normalize: bool = False,
         **config_overrides: Any,
     ) -> None:
         EzPickle.__init__(
-            self, n_robots, p=p, max_cycles=max_cycles, render_mode=render_mode, **config_overrides
+            self,
+            n_robots,
+            p=p,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            normalize=normalize,
+            **config_overrides,
         )
         config = make_config(FormationConfig, {"p": p, **config_overrides})
-        super().__init__(n_robots, max_cycles=max_cycles, render_mode=render_mode, config=config)
+        super().__init__(
+            n_robots,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            config=config,
+            normalize=normalize,
+        )
         self._adj = np.zeros((n_robots, n_robots))
         self._given_adj: F64 | None = None
         self._edge_list: tuple[NDArray[np.intp], NDArray[np.intp], F64] = (

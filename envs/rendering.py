@@ -152,8 +152,9 @@ def _plot(frame: NDArray[np.uint8], pts: F64, color: NDArray[np.uint8]) -> None:
 class HumanWindow:
     """``render_mode="human"``: shows each frame in a matplotlib window (needs a display).
 
-    Without an interactive backend (no display, e.g. CI) it warns once and shows nothing;
-    ``render()`` returns None either way, as Gymnasium specifies for "human".
+    Without an interactive backend (no display, e.g. CI) it shows nothing and warns on each
+    call (Python's default warning filter prints it once); ``render()`` returns None either
+    way, as Gymnasium specifies for "human".
     """
 
     def __init__(self, fps: float) -> None:
@@ -165,6 +166,7 @@ class HumanWindow:
     def show(self, frame: NDArray[np.uint8]) -> None:
         """Draw ``frame`` (H, W, 3) uint8 in the window (opened on first use)."""
         if self._disabled:
+            self._warn_headless()
             return
         if self._plt is None:
             try:
@@ -175,12 +177,8 @@ class HumanWindow:
                 ) from err
             backend = plt.get_backend().lower()
             if backend in {"agg", "pdf", "ps", "svg", "cairo", "template"}:
-                warnings.warn(
-                    f"render_mode='human' needs an interactive matplotlib backend (a display); "
-                    f"backend is {backend!r}, so frames are not shown. Use 'rgb_array' headless.",
-                    stacklevel=3,
-                )
                 self._disabled = True
+                self._warn_headless()
                 return
             self._plt = plt
             fig, ax = plt.subplots()
@@ -190,6 +188,16 @@ class HumanWindow:
         else:
             self._image.set_data(frame)
         self._plt.pause(1.0 / self.fps)
+
+    @staticmethod
+    def _warn_headless() -> None:
+        import matplotlib
+
+        warnings.warn(
+            "render_mode='human' needs an interactive matplotlib backend (a display); backend "
+            f"is {matplotlib.get_backend()!r}, so frames are not shown. Use 'rgb_array' headless.",
+            stacklevel=4,
+        )
 
     def close(self) -> None:
         """Close the window, if one was opened."""

@@ -86,10 +86,10 @@ class SwarmVectorEnv:
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
         self.num_agents = int(self.offsets[-1])
         # Per env: the env, its rows (Python ints) and the swarm envs' batched action packer
-        # (``actions_from_array``: their compiled fast path), or None for another ParallelEnv.
+        # (``action_dict``: their compiled fast path), or None for another ParallelEnv.
         self._swarm = [isinstance(env.unwrapped, SwarmEnv) for env in self.envs]
         self._parts = [
-            (env, int(lo), int(hi), getattr(env.unwrapped, "actions_from_array", None))
+            (env, int(lo), int(hi), getattr(env.unwrapped, "action_dict", None))
             for env, lo, hi in zip(self.envs, self.offsets[:-1], self.offsets[1:], strict=True)
         ]
         self._obs = np.zeros((self.num_agents, *self.observation_space.shape), np.float32)

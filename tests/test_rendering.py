@@ -77,14 +77,21 @@ def test_render_modes_match_metadata() -> None:
         envs.FormationEnv(5, render_mode="ansi")
 
 
-def test_human_mode_returns_none_and_warns_once_without_a_display() -> None:
+def test_human_mode_renders_every_step_and_says_why_nothing_shows_headless() -> None:
     import matplotlib
 
     matplotlib.use("Agg")  # what a headless machine (CI) has
-    env = envs.FlockingEnv(4, render_mode="human")
-    env.reset(seed=0)
+    env = envs.FlockingEnv(4, render_mode="human", max_cycles=3)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        assert env.render() is None and env.render() is None
-    assert len([w for w in caught if "interactive matplotlib backend" in str(w.message)]) == 1
+        env.reset(seed=0)  # human mode renders on reset and on every step by itself
+        env.step({})
+        assert env.render() is None
+    headless = [w for w in caught if "interactive matplotlib backend" in str(w.message)]
+    assert len(headless) == 3 and "'agg'" in str(headless[0].message).lower()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")  # Python's default: one line per call site
+        for _ in range(2):
+            env.step({})
+    assert len(caught) == 1
     env.close()
