@@ -35,6 +35,7 @@ from envs.graphs import (
 )
 from envs.policies import FlockingPolicy, FormationPolicy
 from envs.registration import register_all
+from envs.team_sizes import TeamSizes
 from envs.trajectory_window import TrajectoryWindow
 from envs.vector import SwarmVectorEnv
 
@@ -49,6 +50,7 @@ __all__ = [
     "SwarmConfig",
     "SwarmEnv",
     "SwarmVectorEnv",
+    "TeamSizes",
     "TrajectoryWindow",
     "bump",
     "bump_adjacency",

@@ -143,6 +143,10 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any], EzPickle):
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
         obs, infos = self.env.reset(seed=seed, options=options)
+        n = self.env.unwrapped.joint_state().shape[0]
+        if n != self._states.shape[1]:  # a team size per episode (envs.TeamSizes)
+            self._states = np.zeros((self.length, n, len(self.state_dims)))
+            self._graphs = np.zeros((self.length, n, n))
         self._count = 0
         self._push()
         if self.infos:
