@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -19,7 +21,7 @@ def _run(*args: str) -> str:
 
 
 def test_every_example_is_tested() -> None:
-    tested = {"identify_in_rl_loop.py", "live_rerun.py"}
+    tested = {"identify_in_rl_loop.py", "live_rerun.py", "ppo_sb3.py", "torchrl_rollout.py"}
     tested |= {"monitor_links.py"}  # run by tests/test_monitor.py
     assert {p.name for p in (ROOT / "examples").glob("*.py")} == tested
 
@@ -43,3 +45,31 @@ def test_live_rerun_records_a_file(tmp_path: Path) -> None:
     )
     assert "run directory:" in out and "held-out:" in out
     assert rrd.stat().st_size > 1000
+
+
+def test_ppo_sb3_trains_and_identifies_in_batches() -> None:
+    robots, envs_, n_steps, every = 6, 2, 60, 20
+    steps = 2 * n_steps * robots * envs_  # two PPO updates
+    out = _run(
+        "examples/ppo_sb3.py",
+        *("--robots", str(robots), "--envs", str(envs_), "--agent-steps", str(steps)),
+        *("--n-steps", str(n_steps), "--identify-every", str(every), "--eval-episodes", "2"),
+    )
+    assert re.search(r"agent-steps: (\d+)", out).group(1) == str(steps)
+    ppo, zero, scripted = map(
+        float, re.search(r"PPO (\S+) \| zero action (\S+) \| scripted (\S+)", out).groups()
+    )
+    assert all(np.isfinite([ppo, zero, scripted])) and scripted > zero  # the references order
+    calls, batch, f1 = re.search(
+        r"(\d+) batched calls of (\d+) envs, mean edge F1 (\S+)", out
+    ).groups()
+    assert int(calls) == 2 * n_steps // every and int(batch) == envs_  # all envs, one batch
+    assert 0.5 < float(f1) <= 1.0  # the shipped checkpoint on flocking windows
+
+
+def test_torchrl_rollout_checks_specs_and_identifies() -> None:
+    out = _run("examples/torchrl_rollout.py", "--robots", "8", "--steps", "25")
+    assert "rollout: 25 steps, 8 robots" in out
+    assert 0.0 < float(re.search(r"max \|action\|: (\S+)", out).group(1)) <= 1.0  # normalised
+    assert float(re.search(r"per-robot return: (\S+)", out).group(1)) < 0.0
+    assert 0.0 <= float(re.search(r"edge F1 of the last window: (\S+)", out).group(1)) <= 1.0
