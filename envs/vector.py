@@ -16,7 +16,9 @@ also travel in the per-agent infos, including the final window at the end of an 
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Mapping, Sequence
+from itertools import repeat
 from typing import Any
 
 import gymnasium
@@ -31,6 +33,7 @@ __all__ = ["SwarmVectorEnv"]
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
 EnvFn = Callable[[], ParallelEnv[str, Any, Any]]
+_BASE = operator.attrgetter("base")
 
 
 class SwarmVectorEnv:
@@ -152,7 +155,7 @@ class SwarmVectorEnv:
                 arr is not None
                 and arr.shape == (n, *self._obs.shape[1:])
                 and arr.dtype == np.float32
-                and all(v.base is arr for v in values)
+                and all(map(operator.is_, map(_BASE, values), repeat(arr, n)))
             ):
                 return arr
         if len(obs) != n:
@@ -184,21 +187,29 @@ class SwarmVectorEnv:
                 f"got shape {actions.shape}"
             )
         n_all = self.num_agents
-        rewards, term, trunc = np.empty(n_all), np.empty(n_all, bool), np.empty(n_all, bool)
+        rewards, term, trunc = np.empty(n_all), np.zeros(n_all, bool), np.zeros(n_all, bool)
         infos: list[dict[str, Any]] = [{}] * n_all
         for j, (env, lo, hi, pack) in enumerate(self._parts):
-            rows = actions[lo:hi]
+            rows, m = actions[lo:hi], hi - lo
             obs, rew, te, tr, inf = env.step(pack(rows) if pack else self._dict(env, rows))
-            rewards[lo:hi] = list(rew.values())
-            term[lo:hi] = list(te.values())
-            trunc[lo:hi] = list(tr.values())
-            if len(inf) == hi - lo:  # one info dict per agent, in agent order (the envs)
+            if len(rew) != m:
+                self._rows(obs, env, j)  # raises: an agent left before the episode ended
+            rewards[lo:hi] = np.fromiter(rew.values(), np.float64, m)
+            if len(inf) == m:  # one info dict per agent, in agent order (the envs)
                 infos[lo:hi] = inf.values()
             else:
                 infos[lo:hi] = [inf.get(a, {}) for a in env.possible_agents]
-            if env.agents:
+            alive = len(env.agents)
+            if alive == m:  # nobody is done: PettingZoo removes done agents in the same step
                 self._obs[lo:hi] = self._rows(obs, env, j)
                 continue
+            if alive:
+                raise RuntimeError(
+                    f"env {j}: {m - alive} of {m} agents ended their episode alone; "
+                    "SwarmVectorEnv needs all agents to act until the episode ends"
+                )
+            term[lo:hi] = np.fromiter(te.values(), bool, m)
+            trunc[lo:hi] = np.fromiter(tr.values(), bool, m)
             last = self._rows(obs, env, j)  # episode over: keep the last obs, start anew
             for i in range(hi - lo):
                 info = infos[lo + i]
