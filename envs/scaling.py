@@ -83,6 +83,19 @@ class NormalizedIO:
         arr = np.clip(np.asarray(rows, dtype=np.float32), -1.0, 1.0)
         return self._hand_out(arr)
 
+    def action_buffer(self) -> tuple[F32, dict[str, F32]]:
+        """A persistent (n, 2) float32 action array and the step dict of its row views.
+
+        Write each step's actions (action space units) into the array and pass the same dict
+        to ``step``: the batched fast path without per-step allocations (what
+        :class:`envs.SwarmVectorEnv` does). Call after ``reset``. Stepping with the dict stays
+        correct if other actions were packed in between, only slower.
+        """
+        buf = np.zeros((len(self.possible_agents), 2), np.float32)
+        if self.normalize:
+            return buf, self._hand_out(buf)
+        return buf, super()._pack_actions(buf)  # type: ignore[misc]
+
     def _hand_out(self, arr: F32) -> dict[str, F32]:
         row_list = list(arr)
         self._norm_rows = (arr, row_list)
@@ -107,10 +120,11 @@ class NormalizedIO:
         out = {}
         for agent, value in actions.items():  # SwarmEnv.step validates shapes, NaN, names
             try:
-                arr = np.asarray(value, dtype=np.float64)
+                arr = np.asarray(value, dtype=np.float32)  # the Box dtype
             except (TypeError, ValueError):
                 raise ValueError(f"action of {agent} must be numeric, got {value!r}") from None
-            out[agent] = np.clip(arr, -1.0, 1.0) * float(self._accel_scale)
+            # float32 arithmetic, as on the fast path above: the same actions give the same bits
+            out[agent] = np.clip(arr, -1.0, 1.0) * self._accel_scale
         return out
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:

@@ -88,13 +88,15 @@ class SwarmVectorEnv:
         sizes = [len(env.possible_agents) for env in self.envs]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
         self.num_agents = int(self.offsets[-1])
-        # Per env: the env, its rows (Python ints) and the swarm envs' batched action packer
-        # (``action_dict``: their compiled fast path), or None for another ParallelEnv.
+        # Per env: the env and its rows (Python ints); for a swarm env also its persistent
+        # action array and step dict (``action_buffer``: the compiled fast path, no per-step
+        # allocation), made at the first reset.
         self._swarm = [isinstance(env.unwrapped, SwarmEnv) for env in self.envs]
         self._parts = [
-            (env, int(lo), int(hi), getattr(env.unwrapped, "action_dict", None))
+            (env, int(lo), int(hi))
             for env, lo, hi in zip(self.envs, self.offsets[:-1], self.offsets[1:], strict=True)
         ]
+        self._act: list[tuple[F32, dict[str, Any]] | None] = [None] * len(self.envs)
         self._obs = np.zeros((self.num_agents, *self.observation_space.shape), np.float32)
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_agents)]
         self._ready = False
@@ -139,8 +141,10 @@ class SwarmVectorEnv:
         return self._obs.copy(), list(self.reset_infos)
 
     def _reset_env(self, j: int, seed: int | None, options: Mapping[str, Any] | None) -> None:
-        env, lo, hi, _ = self._parts[j]
+        env, lo, hi = self._parts[j]
         obs, infos = env.reset(seed=seed, options=None if options is None else dict(options))
+        if self._act[j] is None and self._swarm[j]:
+            self._act[j] = env.unwrapped.action_buffer()
         self._obs[lo:hi] = self._rows(obs, env, j)
         self.reset_infos[lo:hi] = [infos.get(a, {}) for a in env.possible_agents]
 
@@ -189,9 +193,13 @@ class SwarmVectorEnv:
         n_all = self.num_agents
         rewards, term, trunc = np.empty(n_all), np.zeros(n_all, bool), np.zeros(n_all, bool)
         infos: list[dict[str, Any]] = [{}] * n_all
-        for j, (env, lo, hi, pack) in enumerate(self._parts):
-            rows, m = actions[lo:hi], hi - lo
-            obs, rew, te, tr, inf = env.step(pack(rows) if pack else self._dict(env, rows))
+        for j, (env, lo, hi) in enumerate(self._parts):
+            rows, m, act = actions[lo:hi], hi - lo, self._act[j]
+            if act is None:
+                obs, rew, te, tr, inf = env.step(dict(zip(env.agents, rows, strict=True)))
+            else:  # the env's own action rows, overwritten in place (its batched fast path)
+                np.copyto(act[0], rows, casting="same_kind")
+                obs, rew, te, tr, inf = env.step(act[1])
             if len(rew) != m:
                 self._rows(obs, env, j)  # raises: an agent left before the episode ended
             rewards[lo:hi] = np.fromiter(rew.values(), np.float64, m)
@@ -217,10 +225,6 @@ class SwarmVectorEnv:
                 info["TimeLimit.truncated"] = bool(trunc[lo + i] and not term[lo + i])
             self._reset_env(j, None, None)
         return self._obs.copy(), rewards, term, trunc, infos
-
-    @staticmethod
-    def _dict(env: ParallelEnv[str, Any, Any], rows: NDArray[np.floating[Any]]) -> dict[str, Any]:
-        return dict(zip(env.agents, rows, strict=True))
 
     def windows(self) -> tuple[F64, F64, NDArray[np.bool_]]:
         """Every env's current :class:`envs.TrajectoryWindow` window, stacked for one batch.

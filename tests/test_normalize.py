@@ -40,7 +40,8 @@ def test_same_physics_scaled_io(cls: type) -> None:
         expected = np.clip(np.stack(list(obs_r.values())) / scale, -1, 1)
         np.testing.assert_allclose(np.stack(list(obs_n.values())), expected, atol=1e-6)
         assert all(norm.observation_space(k).contains(v) for k, v in obs_n.items())
-        accel = np.clip(a, -1, 1) * raw.config.max_accel
+        # normalised actions are float32 (the Box dtype) and scaled in float32
+        accel = np.clip(a.astype(np.float32), -1, 1) * np.float32(raw.config.max_accel)
         obs_r, rew_r, *_ = raw.step(dict(zip(raw.agents, accel, strict=True)))
         obs_n, rew_n, *_ = norm.step(dict(zip(norm.agents, a, strict=True)))
         assert rew_r == rew_n  # identical physics, rewards in SI units

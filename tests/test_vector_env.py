@@ -146,3 +146,26 @@ def test_swarm_observation_dicts_are_the_rows_of_one_array(make: object) -> None
         assert all(r.base is base for r in rows)
         np.testing.assert_array_equal(np.stack(rows), base)  # in agent order
         obs, *_ = env.step(env.actions_from_array(np.ones((6, 2))))
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_fast_action_path_stays_exact_when_the_env_packs_other_actions(normalize: bool) -> None:
+    make = functools.partial(envs.FlockingEnv, 6, max_cycles=40, normalize=normalize)
+    venv, alone = envs.SwarmVectorEnv(make, 1), make()
+    venv.reset(seed=3)
+    alone.reset(seed=3)
+    policy = envs.FlockingPolicy()
+    for t in range(12):
+        ref = policy(alone)
+        if t % 2:  # the policy packs its own rows inside the vector env's env
+            rows = np.stack(list(policy(venv.envs[0]).values()))
+        else:
+            rows = np.stack(list(ref.values()))
+        obs, rew, *_ = venv.step(rows)
+        o, r, *_ = alone.step(ref)
+        np.testing.assert_array_equal(obs, np.stack(list(o.values())))
+        np.testing.assert_array_equal(rew, list(r.values()))
+    bad = np.zeros((6, 2), np.float32)
+    bad[4, 1] = np.nan
+    with pytest.raises(ValueError, match="action of robot_4 is not finite"):
+        venv.step(bad)
