@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import operator
-import warnings
 from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol
 
@@ -35,7 +34,8 @@ from envs.geometry import Geometry, edges_to_dense, pos_diff
 from envs.io import build_spaces, check_accel, observations, parse_actions
 from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
-from envs.rendering import HumanWindow, draw_frame
+from envs.registration import check_reset_options
+from envs.rendering import Renderer
 
 __all__ = ["Edges", "Geometry", "GroundTruthEnv", "SwarmEnv", "pos_diff", "spawn_separated"]
 
@@ -81,8 +81,6 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     """Columns of :meth:`joint_state`: x, y (m), vx, vy (m/s)."""
     reset_options: ClassVar[tuple[str, ...]] = ("link_drop_prob", "outages")
     """Keys ``reset(options=...)`` accepts (subclasses add theirs); any other key raises."""
-    _IGNORED_OPTIONS: ClassVar[frozenset[str]] = frozenset({"options"})
-    """Accepted and ignored: PettingZoo's API tests probe ``reset(options={"options": 1})``."""
 
     def __init__(
         self,
@@ -107,7 +105,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self.normalize = normalize  # observations and actions in [-1, 1] (envs.scaling)
         self.max_cycles = max_cycles  # read in step: parallel_api_test overwrites it
         self.render_mode = render_mode
-        self._window: HumanWindow | None = None  # render_mode="human": opened on first render
+        self._renderer = Renderer(render_mode, self.metadata["render_fps"])
         self._base_config = config
         self._config = config
         self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
@@ -259,7 +257,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
-        opts = self._check_options(options)
+        opts = check_reset_options(options, self.reset_options, type(self).__name__)
         self._config = self._episode_config(opts)
         if "link_drop_prob" in opts:
             prob = check_drop_prob(opts["link_drop_prob"], "link_drop_prob option")
@@ -274,20 +272,6 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self._cycles = 0
         geom = self._update(self._world.read())
         return self._observations(geom), {a: {} for a in self.agents}
-
-    def _check_options(self, options: Any) -> Mapping[str, Any]:
-        """``options`` as a mapping; raises ValueError naming an unknown key or a bad type."""
-        if options is None:
-            return {}
-        if not isinstance(options, Mapping):
-            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = [k for k in options if k not in self.reset_options + tuple(self._IGNORED_OPTIONS)]
-        if unknown:
-            raise ValueError(
-                f"unknown reset option {unknown[0]!r} for {type(self).__name__}; "
-                f"known options: {', '.join(self.reset_options)}"
-            )
-        return options
 
     @override
     def step(
@@ -334,35 +318,16 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
 
     @override
     def render(self) -> NDArray[np.uint8] | None:
-        """The current frame (:func:`envs.rendering.draw_frame`): ``"rgb_array"`` returns it,
-        (size, size, 3) uint8; ``"human"`` shows it in a matplotlib window and returns None.
-
-        None, with a warning, without a render mode; None before the first reset.
-        """
-        if self.render_mode is None:
-            warnings.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or "
-                "'human' to the constructor",
-                stacklevel=2,
-            )
-            return None
-        if self._geom is None:
-            return None
+        """``"rgb_array"``: the (400, 400, 3) uint8 frame (:func:`envs.rendering.draw_frame`);
+        ``"human"``: the frame in a matplotlib window, None. None before the first reset."""
         cfg = self._config
-        frame = draw_frame(self._geom.pos, self._geom.adj, cfg.arena_size, cfg.robot_radius)
-        if self.render_mode == "human":
-            if self._window is None:
-                self._window = HumanWindow(self.metadata["render_fps"])
-            self._window.show(frame)
-            return None
-        return frame
+        geom = self._geom
+        return self._renderer.render(None if geom is None else (geom.pos, geom.adj), cfg)
 
     @override
     def close(self) -> None:
         self._world = None
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._renderer.close()
 
     # ----- internals --------------------------------------------------------------------------
     def _from_packed(self, actions: Mapping[str, Any]) -> bool:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HumanWindow", "draw_frame", "nice_length", "view_box"]
+__all__ = ["HumanWindow", "Renderer", "draw_frame", "nice_length", "view_box"]
 
 F64 = NDArray[np.float64]
 _BACKGROUND = np.array([250, 250, 250], dtype=np.uint8)
@@ -204,3 +204,37 @@ class HumanWindow:
         if self._plt is not None and self._image is not None:
             self._plt.close(self._image.figure)
         self._plt = self._image = None
+
+
+class Renderer:
+    """What ``SwarmEnv.render`` does per ``render_mode`` (frames drawn by :func:`draw_frame`)."""
+
+    def __init__(self, mode: str | None, fps: float) -> None:
+        self.mode = mode
+        self._window = HumanWindow(fps) if mode == "human" else None
+
+    def render(self, scene: tuple[F64, F64] | None, cfg: Any) -> NDArray[np.uint8] | None:
+        """The frame of ``scene`` = (positions, adjacency) or None (before reset).
+
+        ``"rgb_array"`` returns it; ``"human"`` shows it and returns None; without a mode it
+        warns and returns None.
+        """
+        if self.mode is None:
+            warnings.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or "
+                "'human' to the constructor",
+                stacklevel=3,
+            )
+            return None
+        if scene is None:
+            return None
+        frame = draw_frame(scene[0], scene[1], cfg.arena_size, cfg.robot_radius)
+        if self._window is not None:
+            self._window.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        """Close the human window, if any."""
+        if self._window is not None:
+            self._window.close()
