@@ -109,7 +109,7 @@ def main() -> None:
         "# Native SB3 vector env vs the SuperSuit stack (agent-steps/s)",
         "",
         f"`python benchmarks/rl_vec_env.py` · k = {args.envs} envs, {args.steps} steps x "
-        f"{args.rounds} rounds, {args.clock} clock, medians · {platform.processor() or '?'}, "
+        f"{args.rounds} rounds, {args.clock} clock, medians · {platform.machine()}, "
         f"{platform.python_version()}",
         "",
         "| n | actions | SuperSuit | native | raw env (dicts) | native / SuperSuit | "
