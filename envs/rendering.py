@@ -196,7 +196,7 @@ class HumanWindow:
         warnings.warn(
             "render_mode='human' needs an interactive matplotlib backend (a display); backend "
             f"is {matplotlib.get_backend()!r}, so frames are not shown. Use 'rgb_array' headless.",
-            stacklevel=4,
+            stacklevel=5,  # the caller of env.render() (or step/reset),
         )
 
     def close(self) -> None:
