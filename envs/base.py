@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import dataclasses
 import operator
-import warnings
 from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol
 
 import gymnasium
 import numpy as np
-from gymnasium.utils import seeding
+from gymnasium.utils import EzPickle, seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from typing_extensions import override
@@ -35,7 +34,8 @@ from envs.geometry import Geometry, edges_to_dense, pos_diff
 from envs.io import build_spaces, check_accel, observations, parse_actions
 from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
-from envs.rendering import draw_frame
+from envs.registration import check_reset_options
+from envs.rendering import Renderer
 
 __all__ = ["Edges", "Geometry", "GroundTruthEnv", "SwarmEnv", "pos_diff", "spawn_separated"]
 
@@ -53,8 +53,15 @@ class GroundTruthEnv(Protocol):
     def adjacency(self) -> F64: ...  # (n, n)
 
 
-class SwarmEnv(ParallelEnv[str, F32, F32]):
+class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     """Base class; subclasses define the graph, spawn, rewards and episode options.
+
+    Pickling (and ``copy.copy`` / ``copy.deepcopy``) goes through the constructor arguments, as
+    for PettingZoo's own envs (``gymnasium.utils.EzPickle``; subclasses call
+    ``EzPickle.__init__`` with their arguments): a copy is a new, not yet reset env with its
+    own unseeded RNG stream, so the copies a vectorising library makes (SuperSuit's
+    ``concat_vec_envs_v1``, SB3's ``SubprocVecEnv``) spawn different episodes unless each is
+    seeded. A ``max_cycles`` set after construction is kept.
 
     Observation of robot i (float32, always inside its Box): own ``(x, y, vx, vy)`` (position
     relative to the robot's own target, zero for flocking) followed by ``n_neighbors`` slots
@@ -66,27 +73,39 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "swarm_v0",
-        "render_modes": ["rgb_array"],
+        "render_modes": ["human", "rgb_array"],
         "is_parallelizable": True,
         "render_fps": 25,
     }
     state_dim: ClassVar[int] = 4
     """Columns of :meth:`joint_state`: x, y (m), vx, vy (m/s)."""
+    reset_options: ClassVar[tuple[str, ...]] = ("link_drop_prob", "outages")
+    """Keys ``reset(options=...)`` accepts (subclasses add theirs); any other key raises."""
 
     def __init__(
-        self, n_robots: int, *, max_cycles: int, render_mode: str | None, config: SwarmConfig
+        self,
+        n_robots: int,
+        *,
+        max_cycles: int,
+        render_mode: str | None,
+        config: SwarmConfig,
+        normalize: bool = False,
     ) -> None:
         if isinstance(n_robots, bool) or not isinstance(n_robots, int) or n_robots < 2:
             raise ValueError(f"n_robots must be an int >= 2, got {n_robots!r}")
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
             raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
-        if render_mode not in (None, "rgb_array", "human"):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
             )
+        if not isinstance(normalize, bool):
+            raise ValueError(f"normalize must be a bool, got {normalize!r}")
         self.n_robots = n_robots
+        self.normalize = normalize  # observations and actions in [-1, 1] (envs.scaling)
         self.max_cycles = max_cycles  # read in step: parallel_api_test overwrites it
         self.render_mode = render_mode
+        self._renderer = Renderer(render_mode, self.metadata["render_fps"])
         self._base_config = config
         self._config = config
         self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
@@ -109,6 +128,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
         self._keys: dict[str, Any] = dict.fromkeys(self.possible_agents)
+
+    @override
+    def __getstate__(self) -> dict[str, Any]:
+        state = EzPickle.__getstate__(self)  # the constructor arguments, nothing else
+        state["_ezpickle_kwargs"] = {**state["_ezpickle_kwargs"], "max_cycles": self.max_cycles}
+        return state
 
     def _build_spaces(self) -> None:
         spaces = build_spaces(self._config, self.possible_agents)
@@ -232,12 +257,12 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     ) -> tuple[dict[str, F32], dict[str, dict[str, Any]]]:
         if seed is not None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
-        options = options if isinstance(options, Mapping) else {}
-        self._config = self._episode_config(options)
-        if "link_drop_prob" in options:
-            prob = check_drop_prob(options["link_drop_prob"], "link_drop_prob option")
+        opts = check_reset_options(options, self.reset_options, type(self).__name__)
+        self._config = self._episode_config(opts)
+        if "link_drop_prob" in opts:
+            prob = check_drop_prob(opts["link_drop_prob"], "link_drop_prob option")
             self._config = dataclasses.replace(self._config, link_drop_prob=prob)
-        self._faults.set(options.get("outages", ()))
+        self._faults.set(opts.get("outages", ()))
         self._on_reset()
         pos = self._spawn()
         self._world = World(
@@ -293,17 +318,16 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
 
     @override
     def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode == "human":
-            warnings.warn("render_mode='human' is not supported; use 'rgb_array'", stacklevel=2)
-            return None
-        if self.render_mode != "rgb_array" or self._geom is None:
-            return None
+        """``"rgb_array"``: the (400, 400, 3) uint8 frame (:func:`envs.rendering.draw_frame`);
+        ``"human"``: the frame in a matplotlib window, None. None before the first reset."""
         cfg = self._config
-        return draw_frame(self._geom.pos, self._geom.adj, cfg.arena_size, cfg.robot_radius)
+        geom = self._geom
+        return self._renderer.render(None if geom is None else (geom.pos, geom.adj), cfg)
 
     @override
     def close(self) -> None:
         self._world = None
+        self._renderer.close()
 
     # ----- internals --------------------------------------------------------------------------
     def _from_packed(self, actions: Mapping[str, Any]) -> bool:
