@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from identifier.motion_config import MotionConfig
@@ -72,11 +72,14 @@ class IdentifierConfig:
     solver_knn: int | None = None
     """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
     O(n·k′) solver work); None (default) runs the full solver."""
-    motion: MotionConfig | None = None
-    """The motion-aware encoder (:mod:`identifier.motion_encoder`) in place of the first-order
-    one; None: the first-order encoder. With it the first-order fields (pre_layers' inner sizes,
-    residual, center, attention, post_layers, distance_power, calibration_components,
-    standardize, precision) are unused: :meth:`motion_aware` sets them off."""
+    encoder: Literal["first-order", "motion"] = "first-order"
+    """first-order: the self-attention encoder of feature distances (the paper's, grown);
+    motion: the motion-aware encoder (:mod:`identifier.motion_encoder`, configured by
+    ``motion``). With motion the first-order fields (pre_layers' inner sizes, residual, center,
+    attention, post_layers, distance_power, calibration_components, standardize, precision)
+    are unused: :meth:`motion_aware` sets them off."""
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    """The motion encoder's parts (used with ``encoder = "motion"`` only)."""
     solver_compiled: bool | Literal["cpp"] = False
     """Run the no-grad solver iterations as torch.compile'd fused blocks (True; fast at large n,
     the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
@@ -125,7 +128,7 @@ class IdentifierConfig:
         return cls(
             distance_power=None,
             calibration="pairwise",
-            motion=MotionConfig(),
+            encoder="motion",
             solver_iterations=300,
             grad_iterations=20,
         )

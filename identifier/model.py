@@ -127,10 +127,17 @@ class GraphIdentifier(nn.Module):
         self.config = config or IdentifierConfig()
         cfg = self.config
         self.encoder: TrajectoryEncoder | MotionEncoder
-        if cfg.motion is not None:
+        if cfg.encoder == "motion":
             self.encoder = MotionEncoder(cfg.motion, cfg.head_layers, cfg.head_scale)
-        else:
+        elif cfg.encoder == "first-order":
+            if cfg.motion != MotionConfig():
+                raise ValueError(
+                    "motion settings do nothing with encoder = 'first-order', got "
+                    f"motion = {cfg.motion!r}"
+                )
             self.encoder = TrajectoryEncoder(cfg)
+        else:
+            raise ValueError(f"encoder must be 'first-order' or 'motion', got {cfg.encoder!r}")
         p = self.config.distance_power
         self.raw_power: nn.Parameter | None = None
         if p is not None:
@@ -177,7 +184,7 @@ class GraphIdentifier(nn.Module):
             )
         if states.shape[1] < 2:
             raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
-        if self.config.motion is not None and states.shape[2] < 3:
+        if self.config.encoder == "motion" and states.shape[2] < 3:
             raise ValueError(
                 f"states must hold at least 3 frames for the motion encoder, got d = "
                 f"{states.shape[2]}"

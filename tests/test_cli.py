@@ -73,7 +73,9 @@ def _cases() -> Iterator[tuple[str, str, Any, Any]]:
 
 
 @pytest.mark.parametrize(("command", "path", "kind", "default"), list(_cases()))
-def test_every_field_parses(command: str, path: str, kind: Any, default: Any) -> None:
+def test_every_field_parses(
+    command: str, path: str, kind: Any, default: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
     tokens, expected = _other_value(kind, default)
     flag = "--" + path.replace("_", "-")
     if kind is bool:
@@ -83,7 +85,14 @@ def test_every_field_parses(command: str, path: str, kind: Any, default: Any) ->
             if expected
             else (f"{head}.no-{last}" if head else "--no-" + flag.removeprefix("--"))
         )
-    cfg = parse([command, flag, *tokens])
+    try:
+        cfg = parse([command, flag, *tokens])
+    except SystemExit:
+        # A change that does nothing alone is refused at construction (a config rule): the
+        # refusal must name the field.
+        err = " ".join(capsys.readouterr().err.replace("│", " ").split())  # tyro wraps lines
+        assert "does nothing" in err and path.rsplit(".", 1)[-1] in err, err
+        return
     value: Any = cfg
     for part in path.split("."):
         value = getattr(value, part)

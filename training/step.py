@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
+from torch.nn import functional as F
 
 from identifier import GraphIdentifier, SolverState
 from identifier.losses import paper_loss
@@ -32,6 +33,16 @@ class StepOutput:
     solver_state: SolverState | None
 
 
+def pair_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(B, n, n) pair logits and target weights -> (B,) mean binary cross-entropy over the
+    off-diagonal pairs, the target weights (clipped to [0, 1]) as soft labels."""
+    n = logits.shape[-1]
+    off = 1.0 - torch.eye(n, dtype=logits.dtype, device=logits.device)
+    labels = target.to(logits.dtype).clamp(0.0, 1.0)
+    bce = F.binary_cross_entropy_with_logits(logits, labels, reduction="none")
+    return (bce * off).sum((1, 2)) / (n * (n - 1))
+
+
 def train_step(
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
@@ -42,6 +53,7 @@ def train_step(
     grad_clip: float = 0.0,
     after_backward: Callable[[], None] | None = None,
     item_weights: torch.Tensor | None = None,
+    aux_weight: float = 0.0,
 ) -> StepOutput:
     """Identify ``states``, score against ``target`` with the paper's loss, take one step.
 
@@ -56,6 +68,9 @@ def train_step(
             all-reduce gradients across data-parallel processes (offline training).
         item_weights: optional (B,) weights of the items' losses (e.g. 1/|E| to score each
             graph relative to the empty graph); the loss is then ``mean(weights · loss)``.
+        aux_weight: weight of an auxiliary ranking term for models with pair logits (the motion
+            encoder): the mean binary cross-entropy of the logits against the target weights
+            (clipped to [0, 1]) over the off-diagonal pairs. 0 (default): the paper loss alone.
 
     Raises:
         FloatingPointError: if the loss is not finite; the parameters are left untouched.
@@ -72,6 +87,8 @@ def train_step(
             )
         per_item = per_item * item_weights.to(per_item)
     loss = per_item.mean()
+    if aux_weight > 0 and out.logits is not None:
+        loss = loss + aux_weight * pair_bce(out.logits, target).mean()
     if not torch.isfinite(loss):
         raise FloatingPointError(f"non-finite training loss {loss.item()!r}; update skipped")
     loss.backward()
