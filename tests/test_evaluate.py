@@ -22,10 +22,14 @@ FORMATION = ROOT / "checkpoints" / "formation.pt"
 
 @pytest.fixture(scope="module")
 def reduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """A reduced run of every protocol (few graphs, short windows), written to a temp dir."""
+    """A reduced run of every protocol (few graphs, short windows), written to a temp dir,
+    with the shipped formation model as "ours" and the flocking model beside it."""
     out = tmp_path_factory.mktemp("results")
     figs = tmp_path_factory.mktemp("figs")
     cfg = EvaluateConfig(
+        checkpoint=str(FORMATION),
+        compare=(),
+        flocking_compare=(str(FLOCKING),),
         graphs=3,
         n_values=(30,),
         p_values=(0.2,),
@@ -38,7 +42,12 @@ def reduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
         physical_robots=20,
         physical_episodes=1,
         physical_burn_in=20,
-        physical_window=200,
+        physical_windows=(100, 200),
+        physical_strides=(1, 2),
+        outage_robots=20,
+        outage_episodes=1,
+        outage_windows=(10, 30),
+        outage_starts=(0,),
         out_dir=str(out),
         figures_dir=str(figs),
     )
@@ -62,31 +71,67 @@ def _mean(rows: list[dict[str, str]], key: str) -> float:
 
 def test_reduced_protocol_writes_everything(reduced: tuple[Path, Path]) -> None:
     out, figs = reduced
-    for name in ("formation", "flocking", "physical", "size"):
+    for name in ("formation", "flocking", "physical", "flocking-outages", "size"):
         assert (out / f"{name}.csv").stat().st_size > 0
         text = (out / f"{name}.md").read_text()
         assert "| " in text and "empty" in text
+        assert "Baselines tuned on a validation split" in text
     for fig in (
         "formation_mae_vs_n.png",
         "formation_panels.png",
         "flocking_mae_vs_density.png",
         "flocking_panels.png",
+        "physical_auroc_vs_window.png",
+        "outages_f1_at_k_vs_window_start0.png",
     ):
         assert (figs / fig).read_bytes()[:4] == b"\x89PNG"
 
 
-@pytest.mark.parametrize("protocol", ["formation", "flocking"])
-def test_identifier_beats_empty_and_fixed_baseline(
-    reduced: tuple[Path, Path], protocol: str
+def test_curve_protocols_cover_every_cell(reduced: tuple[Path, Path]) -> None:
+    """Physical: one row per (p, window, stride) and method; outages: per (config, start,
+    window); every baseline of the evaluation is present in every cell."""
+    phys = _by_method(reduced[0] / "physical.csv")
+    cells = {(r["p"], r["window"], r["stride"]) for r in phys["ours"]}
+    assert cells == {("0.2", w, k) for w in ("100", "200") for k in ("1", "2")}
+    for name in ("acceleration_regression", "spectral_precision", "neg_mean_distance", "empty"):
+        assert {(r["p"], r["window"], r["stride"]) for r in phys[name]} == cells
+    outages = _by_method(reduced[0] / "flocking-outages.csv")
+    assert {(r["start"], r["window"]) for r in outages["flocking"]} == {("0", "10"), ("0", "30")}
+    assert len(outages["ours"]) == 3 * 2  # three flocking configurations
+
+
+MODELS = {"ours", "flocking"}
+
+
+def _best_baseline(rows: dict[str, list[dict[str, str]]], metric: str) -> tuple[str, float]:
+    """The strongest baseline's mean ``metric`` (models and the empty graph excluded)."""
+    scores = {m: _mean(r, metric) for m, r in rows.items() if m not in MODELS | {"empty"}}
+    best = max(scores, key=scores.__getitem__)
+    return best, scores[best]
+
+
+def test_formation_model_matches_the_best_baseline(reduced: tuple[Path, Path]) -> None:
+    """The shipped formation model ranks edges as well as the strongest baseline (tuned on the
+    validation split) and its l1_sum is a small fraction of the empty graph's. Margin 0.005:
+    with 3 graphs both sit at AUROC 1.000 up to the rounding of near-tied scores."""
+    rows = _by_method(reduced[0] / "formation.csv")
+    name, best = _best_baseline(rows, "auroc")
+    assert _mean(rows["ours"], "auroc") >= best - 0.005, (name, best)
+    assert _mean(rows["ours"], "l1_sum") < 0.1 * _mean(rows["empty"], "l1_sum")
+
+
+def test_flocking_model_meets_its_targets_against_the_best_baseline(
+    reduced: tuple[Path, Path],
 ) -> None:
-    """The ordering the full run shows: ours below both the empty graph and the fixed-α/β
-    paper baseline in l1_sum, and ranking edges better than the fixed baseline."""
-    rows = _by_method(reduced[0] / f"{protocol}.csv")
-    ours, empty, fixed = rows["ours"], rows["empty"], rows["paper_baseline"]
-    assert _mean(ours, "l1_sum") < _mean(empty, "l1_sum")
-    assert _mean(ours, "l1_sum") < _mean(fixed, "l1_sum")
-    assert _mean(ours, "auroc") > _mean(fixed, "auroc") + 0.05
-    assert _mean(ours, "f1_at_k") > _mean(fixed, "f1_at_k")
+    """Flocking: the shipped flocking model reaches F1@|E| ≥ 0.97 and l1_sum ≤ 0.2 × empty, and
+    ranks within 0.01 of the strongest baseline (ranking by window-mean distance is within
+    0.01 of perfect on these windows: docs/results.md)."""
+    rows = _by_method(reduced[0] / "flocking.csv")
+    model = rows["flocking"]
+    name, best = _best_baseline(rows, "f1_at_k")
+    assert _mean(model, "f1_at_k") >= 0.97
+    assert _mean(model, "f1_at_k") >= best - 0.01, (name, best)
+    assert _mean(model, "l1_sum") <= 0.2 * _mean(rows["empty"], "l1_sum")
 
 
 def test_shipped_checkpoints_load() -> None:

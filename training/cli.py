@@ -12,11 +12,13 @@ import torch
 import tyro
 
 from .config import EvaluateConfig, MonitorConfig, OfflineConfig, OnlineConfig, RecordConfig
+from .motion_train import MotionTrainConfig
 
 SUBCOMMANDS: dict[str, Callable[..., Any]] = {
     "train": OnlineConfig,
     "record": RecordConfig,
     "train-offline": OfflineConfig,
+    "train-motion": MotionTrainConfig,
     "evaluate": EvaluateConfig,
     "monitor": MonitorConfig,
 }
@@ -55,6 +57,13 @@ def main(args: Sequence[str] | None = None) -> None:
         result = train_offline(cfg)
         if result.rank == 0:
             print(offline_summary(result))
+        return
+    if isinstance(cfg, MotionTrainConfig):
+        from .motion_train import summary as motion_summary
+        from .motion_train import train_motion
+
+        train_motion(cfg)
+        print(motion_summary(cfg))
         return
     if isinstance(cfg, EvaluateConfig):
         from .evaluate import run as run_evaluate

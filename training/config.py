@@ -238,7 +238,7 @@ def from_dict(cls: type, data: dict):  # returns an instance of cls
     return cls(**kwargs)
 
 
-Protocol = Literal["formation", "flocking", "physical", "size"]
+Protocol = Literal["formation", "flocking", "physical", "flocking-outages", "size"]
 
 
 @dataclass(frozen=True)
@@ -247,21 +247,33 @@ class EvaluateConfig:
     (docs/results.md); writes results/<protocol>.csv and .md, and figures."""
 
     checkpoint: str | None = None
-    """Identifier to evaluate on every selected protocol; None: the shipped one per protocol
-    (checkpoints/formation.pt for formation and physical, checkpoints/formation_small.pt
-    (trained on n ≤ 20) for size, checkpoints/flocking.pt for flocking)."""
+    """Identifier ("ours") to evaluate on every selected protocol; None: the shipped one,
+    checkpoints/motion.pt (the motion-aware model, one model for every protocol), except the
+    size protocol, whose "ours" is checkpoints/formation_small.pt (trained on n ≤ 20: the
+    protocol tests generalisation beyond the training sizes)."""
     compare: tuple[str, ...] = (
+        "checkpoints/motion.pt",
+        "checkpoints/formation.pt",
         "checkpoints/formation_paper.pt",
         "checkpoints/formation_small.pt",
         "checkpoints/formation_first_order.pt",
     )
-    """Further checkpoints reported side by side on formation and physical (missing
-    files are skipped): the paper-configuration model, the n ≤ 20 model and the first-order
-    ablation (no spectral-precision block, no standardisation, monotone calibration, summed
-    loss, 200 updates at d = 1000; docs/results.md)."""
-    flocking_compare: tuple[str, ...] = ("checkpoints/flocking_offline.pt",)
-    """Further checkpoints reported side by side on flocking (missing files are skipped)."""
-    protocols: tuple[Protocol, ...] = ("formation", "flocking", "physical", "size")
+    """Further checkpoints reported side by side on formation, physical and size (missing
+    files and the one already evaluated as "ours" are skipped): the earlier formation model,
+    the paper-configuration model, the n ≤ 20 model and the first-order ablation
+    (docs/results.md)."""
+    flocking_compare: tuple[str, ...] = (
+        "checkpoints/flocking.pt",
+        "checkpoints/flocking_offline.pt",
+    )
+    """Further checkpoints reported side by side on flocking and flocking-outages."""
+    protocols: tuple[Protocol, ...] = (
+        "formation",
+        "flocking",
+        "physical",
+        "flocking-outages",
+        "size",
+    )
     """Protocols to run."""
     graphs: int = 20
     """Formation: random graphs per (n, p) cell (paper: 20)."""
@@ -294,11 +306,29 @@ class EvaluateConfig:
     """Physical formation: episodes per p."""
     physical_burn_in: int = 100
     """Physical formation: steps discarded before the window."""
-    physical_window: int = 5000
-    """Physical formation: window length, steps."""
+    physical_windows: tuple[int, ...] = (250, 500, 1000, 2000, 5000)
+    """Physical formation: window lengths, env steps (a curve; every window starts right after
+    the burn-in)."""
+    physical_strides: tuple[int, ...] = (1, 2, 5)
+    """Physical formation: frame spacings (keep every k-th env step of the window)."""
     physical_formation_radius: float = 4.0
     """Physical formation: radius of the ring of formation slots, m (0 stacks every slot at the
     origin, where collisions dominate the motion)."""
+    outage_robots: int = 50
+    """Flocking-outages: robots per episode."""
+    outage_fraction: float = 0.2
+    """Flocking-outages: fraction of all robot pairs whose link is down for the whole episode
+    (persistent outages; truth = the degraded graph)."""
+    outage_episodes: int = 2
+    """Flocking-outages: episodes (seeds) per flocking test configuration."""
+    outage_windows: tuple[int, ...] = (10, 25, 50, 100)
+    """Flocking-outages: window lengths, env steps (a curve)."""
+    outage_starts: tuple[int, ...] = (0, 50)
+    """Flocking-outages: env steps at which the windows start (0: from the spawn)."""
+    tune_baselines: bool = True
+    """Tune every baseline's free parameter (Kalofolias degree, paper-baseline α/β, threshold
+    radius, ridges) on a validation split of the same protocol (other seeds) before testing;
+    False: the defaults (faster)."""
     threshold: float = 0.1
     """Edge threshold on truth and prediction for F1 and the edge density (flocking, as the
     held-out evaluation); formation graphs are binary (threshold 0.5 for F1 there)."""

@@ -29,14 +29,19 @@ from .protocols import (
     flocking_cells,
     formation_cells,
     identifier_method,
+    outage_cells,
     physical_cells,
     size_cells,
 )
 from .runtime import atomic_write
+from .tuning import tune, validation_config
 
 METRICS = ("mae", "l1_sum", "auroc", "auprc", "f1_at_k", "f1")
-SHIPPED = {"flocking": "checkpoints/flocking.pt", "size": "checkpoints/formation_small.pt"}
-DEFAULT_CHECKPOINT = "checkpoints/formation.pt"
+SHIPPED = {"size": "checkpoints/formation_small.pt"}
+"""Protocols whose "ours" is not the default checkpoint."""
+DEFAULT_CHECKPOINT = "checkpoints/motion.pt"
+FLOCKING_TYPE = ("flocking", "flocking-outages")
+"""Protocols with weighted (bump) ground truth: edges are weights above ``cfg.threshold``."""
 
 
 @dataclass
@@ -51,6 +56,7 @@ class ProtocolResult:
         models: names of the learned methods (ours first).
         examples: method -> (prediction, target) (n, n) of one example window, for panels.
         seconds: wall time of the protocol.
+        tuned: each baseline's parameters chosen on the validation split (empty: defaults).
     """
 
     name: str
@@ -59,6 +65,7 @@ class ProtocolResult:
     models: list[str] = field(default_factory=list)
     examples: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     seconds: float = 0.0
+    tuned: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def score(pred: torch.Tensor, target: torch.Tensor, threshold: float) -> dict[str, np.ndarray]:
@@ -84,9 +91,11 @@ def _cells(name: str, cfg: EvaluateConfig) -> tuple[tuple[str, ...], Iterator[Ce
     if name == "size":
         return ("n", "p"), size_cells(cfg)
     if name == "physical":
-        return ("n", "p"), physical_cells(cfg)
+        return ("n", "p", "window", "stride"), physical_cells(cfg)
     if name == "flocking":
         return ("config", "density_bin", "density"), flocking_cells(cfg)
+    if name == "flocking-outages":
+        return ("config", "start", "window"), outage_cells(cfg)
     raise ValueError(f"unknown protocol {name!r}")
 
 
@@ -94,8 +103,8 @@ def load_models(name: str, cfg: EvaluateConfig) -> dict[str, GraphIdentifier]:
     """The learned methods of a protocol: ``ours`` (+ the comparison checkpoints)."""
     path = cfg.checkpoint or SHIPPED.get(name, DEFAULT_CHECKPOINT)
     models = {"ours": GraphIdentifier.from_checkpoint(path)}
-    extras = {"formation": cfg.compare, "physical": cfg.compare, "flocking": cfg.flocking_compare}
-    for extra in extras.get(name, ()):
+    extras = cfg.flocking_compare if name in FLOCKING_TYPE else cfg.compare
+    for extra in extras:
         if Path(extra).is_file() and Path(extra).resolve() != Path(path).resolve():
             models[Path(extra).stem] = GraphIdentifier.from_checkpoint(extra)
     return models
@@ -109,9 +118,14 @@ def run_protocol(name: str, cfg: EvaluateConfig) -> ProtocolResult:
     methods: dict[str, Method] = {
         k: identifier_method(m, cfg.iterations) for k, m in models.items()
     }
-    methods.update(baseline_methods(name, cfg.iterations))
-    threshold = cfg.threshold if name == "flocking" else 0.5
-    result = ProtocolResult(name, key_names, models=list(models))
+    threshold = cfg.threshold if name in FLOCKING_TYPE else 0.5
+    tuned: dict[str, dict[str, Any]] = {}
+    if cfg.tune_baselines:
+        _, validation = _cells(name, validation_config(name, cfg))
+        tuned, _ = tune(name, cfg, list(validation), threshold)
+        print(f"[{name}] baselines tuned ({time.perf_counter() - start:.0f} s)", flush=True)
+    methods.update(baseline_methods(name, cfg.iterations, tuned))
+    result = ProtocolResult(name, key_names, models=list(models), tuned=tuned)
     for cell in cells:
         keep = _is_example(name, cell, cfg)
         for method, fn in methods.items():

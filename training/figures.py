@@ -16,6 +16,8 @@ CURVES = (
     "paper_baseline",
     "kalofolias",
     "partial_correlation_centred",
+    "acceleration_regression",
+    "spectral_precision",
     "neg_mean_distance",
     "empty",
 )
@@ -39,11 +41,19 @@ def _save(fig: Any, path: Path) -> None:
 
 
 def lines_by_group(
-    result: ProtocolResult, group_key: str, x_key: str, metric: str, path: Path, log: bool
+    result: ProtocolResult,
+    group_key: str,
+    x_key: str,
+    metric: str,
+    path: Path,
+    log: bool,
+    where: dict[str, Any] | None = None,
+    log_x: bool = False,
 ) -> None:
-    """One panel per value of ``group_key``: ``metric`` against ``x_key`` for every method."""
+    """One panel per value of ``group_key``: ``metric`` against ``x_key`` for every method
+    (only the cells whose keys match ``where``)."""
     plt = _plt()
-    groups = cells(result)
+    groups = [g for g in cells(result) if all(g["empty"][k] == v for k, v in (where or {}).items())]
     values = list(dict.fromkeys(g["empty"][group_key] for g in groups))
     fig, axes = plt.subplots(1, len(values), figsize=(4.2 * len(values), 3.4), squeeze=False)
     methods = [*result.models, *CURVES]
@@ -61,6 +71,8 @@ def lines_by_group(
         ax.set_ylabel(metric)
         if log:
             ax.set_yscale("log")
+        if log_x:
+            ax.set_xscale("log")
         ax.grid(alpha=0.3)
     axes[0][-1].legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -113,6 +125,15 @@ def protocol_figures(result: ProtocolResult, out: Path) -> list[Path]:
         if result.name == "formation":
             p = out / "formation_panels.png"
             panels(result, p, 0.5)
+            paths.append(p)
+    elif result.name == "physical":
+        p = out / "physical_auroc_vs_window.png"
+        lines_by_group(result, "p", "window", "auroc", p, False, {"stride": 1}, log_x=True)
+        paths.append(p)
+    elif result.name == "flocking-outages":
+        for start in dict.fromkeys(r["start"] for r in result.rows):
+            p = out / f"outages_f1_at_k_vs_window_start{start}.png"
+            lines_by_group(result, "config", "window", "f1_at_k", p, False, {"start": start})
             paths.append(p)
     elif result.name == "flocking":
         for metric, log in (("mae", True), ("f1_at_k", False)):

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import save_checkpoint
+from identifier.motion_encoder import MotionEncoder
 
 from .mixture import MixtureConfig, WindowMixture
 from .provenance import provenance
@@ -58,6 +59,9 @@ class MotionTrainConfig:
     """Checkpoint period, in updates."""
     log_every: int = 50
     """Progress line period, in updates (also appended to ``<out>.log.jsonl``)."""
+    warm_batches: int = 30
+    """Batches of the mix whose pair features set the pair network's feature scale and fit its
+    linear read-out before the first update (0: start from zero read-out weights)."""
     progress: bool = True
     """Show a progress bar."""
     mixture: MixtureConfig = field(default_factory=MixtureConfig)
@@ -93,6 +97,10 @@ def data_description(cfg: MixtureConfig) -> str:
 
 
 def _check(cfg: MotionTrainConfig) -> None:
+    if isinstance(cfg.warm_batches, bool) or not isinstance(cfg.warm_batches, int):
+        raise ValueError(f"warm_batches must be an int >= 0, got {cfg.warm_batches!r}")
+    if cfg.warm_batches < 0:
+        raise ValueError(f"warm_batches must be an int >= 0, got {cfg.warm_batches!r}")
     for name in ("steps", "batch_size", "checkpoint_every", "log_every"):
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -116,6 +124,24 @@ def _model(cfg: MotionTrainConfig) -> GraphIdentifier:
     return model
 
 
+@torch.no_grad()
+def warm_start(model: GraphIdentifier, mixture: WindowMixture, batches: int, size: int) -> float:
+    """Fit the pair network's read-out on the pairs of ``batches`` batches of the mix (every
+    pair i < j, the target weight as a soft label); returns the fitted cross-entropy."""
+    encoder = model.encoder
+    if not isinstance(encoder, MotionEncoder):
+        raise ValueError("warm_start needs a motion-aware identifier")
+    feats, labels = [], []
+    for _ in range(batches):
+        _, states, target = mixture.sample(size)
+        f = encoder.features(torch.from_numpy(states).float())
+        n = f.shape[1]
+        i, j = torch.triu_indices(n, n, 1)
+        feats.append(f[:, i, j].reshape(-1, f.shape[-1]))
+        labels.append(torch.from_numpy(target).float()[:, i, j].reshape(-1).clamp(0.0, 1.0))
+    return encoder.pairs.fit_linear_readout(torch.cat(feats), torch.cat(labels))
+
+
 def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict) -> None:
     config = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
     save_checkpoint(cfg.out, model, **meta, steps_done=step, train_config=config)
@@ -130,6 +156,8 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
         cfg.mixture, np.random.default_rng(np.random.SeedSequence([cfg.seed, 9]))
     )
     meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
+    if cfg.warm_batches and cfg.init is None:
+        warm_start(model, mixture, cfg.warm_batches, cfg.batch_size)
     log_path = Path(f"{cfg.out}.log.jsonl")
     log_path.parent.mkdir(parents=True, exist_ok=True)
     history: dict[str, list[float]] = {}

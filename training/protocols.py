@@ -7,9 +7,9 @@ from explicit generators derived from one seed, so a protocol is a pure function
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -17,7 +17,13 @@ import torch
 from identifier import GraphIdentifier, baselines
 
 from .config import EvaluateConfig
-from .windows import Episode, collect_windows, episode_windows, gaussian_batch
+from .windows import (
+    Episode,
+    collect_windows,
+    gaussian_batch,
+    persistent_outages,
+    record_episode,
+)
 
 Method = Callable[[torch.Tensor], torch.Tensor]
 """(B, n, d, s) float64 trajectories -> (B, n, n) edge scores / weights."""
@@ -121,10 +127,11 @@ def flocking_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
 
 def physical_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
     """Physical formation: FormationEnv under its consensus controller, formation errors
-    ``q − c`` over the last ``physical_window`` of ``physical_burn_in + physical_window`` steps."""
-    steps = cfg.physical_burn_in + cfg.physical_window
+    ``q − c``; a window-length curve: for every p, window length L (env steps, starting right
+    after the burn-in) and frame spacing k, the window keeps every k-th of those L states."""
+    steps = cfg.physical_burn_in + max(cfg.physical_windows)
     for i, p in enumerate(cfg.p_values):
-        states, adjs = [], []
+        records = []
         for e in range(cfg.physical_episodes):
             episode = Episode(
                 n_robots=cfg.physical_robots,
@@ -132,73 +139,119 @@ def physical_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
                 options={},
                 env_kwargs={"p": p, "formation_radius": cfg.physical_formation_radius},
             )
-            s, a = episode_windows(
-                "formation",
-                episode,
-                length=cfg.physical_window,
-                target="last",
-                ends=[steps],
-                max_cycles=steps + 1,
-                source="formation_errors",
+            records.append(
+                record_episode("formation", episode, steps=steps, source="formation_errors")
             )
-            states.append(s[0])
-            adjs.append(a[0])
-        keys: dict[str, object] = {"n": cfg.physical_robots, "p": p}
-        yield Cell(keys, torch.from_numpy(np.stack(states)), torch.from_numpy(np.stack(adjs)))
+        for length in cfg.physical_windows:
+            for stride in cfg.physical_strides:
+                frames = length // stride
+                if frames < 3:
+                    continue
+                cut = [r.window(cfg.physical_burn_in + 1, frames, stride) for r in records]
+                keys: dict[str, object] = {
+                    "n": cfg.physical_robots,
+                    "p": p,
+                    "window": length,
+                    "stride": stride,
+                }
+                yield Cell(
+                    keys,
+                    torch.from_numpy(np.stack([c[0] for c in cut])),
+                    torch.from_numpy(np.stack([c[1] for c in cut])),
+                )
+
+
+def outage_cells(cfg: EvaluateConfig) -> Iterator[Cell]:
+    """Flocking with persistent link outages: the paper's flocking configurations with
+    ``outage_fraction`` of all robot pairs unable to communicate for the whole episode (the
+    communication graph is then not the proximity graph); truth = the mean degraded graph over
+    the window; a window-length curve from each start step."""
+    steps = max(s + w for s in cfg.outage_starts for w in cfg.outage_windows) - 1
+    for c, (name, options) in enumerate(FLOCKING_CONFIGS.items()):
+        records = []
+        for e in range(cfg.outage_episodes):
+            rng = _rng(cfg.seed, 5, c, e)
+            opts = {
+                **options,
+                "outages": persistent_outages(cfg.outage_robots, cfg.outage_fraction, rng),
+            }
+            episode = Episode(cfg.outage_robots, int(rng.integers(2**31 - 1)), opts)
+            records.append(record_episode("flocking", episode, steps=steps))
+        for start in cfg.outage_starts:
+            for length in cfg.outage_windows:
+                cut = [r.window(start, length) for r in records]
+                keys: dict[str, object] = {"config": name, "start": start, "window": length}
+                yield Cell(
+                    keys,
+                    torch.from_numpy(np.stack([x[0] for x in cut])),
+                    torch.from_numpy(np.stack([x[1] for x in cut])),
+                )
 
 
 def identifier_method(model: GraphIdentifier, iterations: int, chunk: int = 4) -> Method:
-    """The identifier as a method, solver capped at ``iterations``, run ``chunk`` windows at a
-    time (bounds memory at d = 10⁴)."""
-    model = model.eval()
-    model.config = dataclasses.replace(model.config, solver_iterations=iterations)
+    """The identifier as a method, solver capped at ``iterations`` (a view of ``model`` sharing
+    its parameters; ``model`` itself is not changed), run ``chunk`` windows at a time (bounds
+    memory at d = 10⁴)."""
+    view = model.with_solver(iterations=iterations).eval()
 
     @torch.no_grad()
     def run(states: torch.Tensor) -> torch.Tensor:
-        parts = [model(states[k : k + chunk]) for k in range(0, states.shape[0], chunk)]
+        parts = [view(states[k : k + chunk]) for k in range(0, states.shape[0], chunk)]
         return torch.cat(parts).double()
 
     return run
 
 
-def neg_mean_distance(states: torch.Tensor) -> torch.Tensor:
-    """Ranking-only reference: ``exp(−mean_t ‖x_i − x_j‖)`` (pairs ranked by mean distance)."""
-    dist = torch.linalg.vector_norm(states.unsqueeze(2) - states.unsqueeze(1), dim=-1).mean(-1)
-    n = dist.shape[-1]
-    return torch.exp(-dist) * (1 - torch.eye(n, dtype=dist.dtype))
+def _empty(states: torch.Tensor) -> torch.Tensor:
+    return states.new_zeros(states.shape[0], states.shape[1], states.shape[1])
 
 
-def partial_correlation_centred(states: torch.Tensor) -> torch.Tensor:
-    """|partial correlation| of the robot-centred signals, from the pseudo-inverse covariance.
-
-    With x ~ N(0, L⁺ + σI) the constant mode has variance σ only, so the plain inverse of the
-    covariance carries a 1/(nσ) constant in every entry (``baselines.partial_correlation`` then
-    ranks pairs nearly at random); centring across robots and a pseudo-inverse give exactly
-    ``L(I + σL)⁻¹``, the strongest linear-Gaussian reference for this sampler.
-    """
-    x = states - states.mean(dim=1, keepdim=True)
-    x = x - x.mean(dim=2, keepdim=True)
-    flat = x.flatten(start_dim=2)
-    cov = flat @ flat.transpose(1, 2) / flat.shape[-1]
-    prec = torch.linalg.pinv(cov, hermitian=True, rtol=1e-6)
-    diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(prec.dtype).tiny)
-    pcorr = (-prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))).abs()
-    n = pcorr.shape[-1]
-    return pcorr * (1 - torch.eye(n, dtype=pcorr.dtype))
+PAPER_BASELINE = {"flocking": (0.1, 1e-5), "flocking-outages": (0.1, 1e-5)}
+"""The paper's fixed (α, β) per protocol (formation: 0.2, 1e-4)."""
 
 
-def baseline_methods(protocol: str, iterations: int) -> dict[str, Method]:
-    """Every baseline of ``identifier.baselines`` with the protocol's settings, plus the
-    ranking-by-distance reference and the empty graph."""
-    flocking = protocol == "flocking"
-    alpha, beta = (0.1, 1e-5) if flocking else (0.2, 1e-4)  # the paper's baseline values
+def default_params(protocol: str) -> dict[str, dict[str, Any]]:
+    """Each baseline's free parameters before tuning: the paper's values and our defaults."""
+    alpha, beta = PAPER_BASELINE.get(protocol, (0.2, 1e-4))
     return {
-        "paper_baseline": lambda x: baselines.paper_baseline(x, alpha, beta, iterations=iterations),
-        "kalofolias": lambda x: baselines.kalofolias(x, iterations=iterations),
-        "distance_threshold": lambda x: baselines.distance_threshold(x, radius=1.2),
-        "neg_mean_distance": neg_mean_distance,
-        "partial_correlation": baselines.partial_correlation,
-        "partial_correlation_centred": partial_correlation_centred,
-        "var1_least_squares": baselines.var1_least_squares,
-        "empty": lambda x: x.new_zeros(x.shape[0], x.shape[1], x.shape[1]),
+        "paper_baseline": {"alpha": alpha, "beta": beta},
+        "kalofolias": {"avg_degree": 5.0},
+        "distance_threshold": {"radius": 1.2},
+        "partial_correlation": {"ridge": 1e-3},
+        "var1_least_squares": {"ridge": 1e-3},
+        "acceleration_regression": {"ridge": 1e-6, "signed": True},
+        "acceleration_regression_first_order": {"ridge": 1e-6, "signed": True},
+        "spectral_precision_thresholded": {"threshold": 0.5},
+    }
+
+
+def baseline_methods(
+    protocol: str, iterations: int, params: dict[str, dict[str, Any]] | None = None
+) -> dict[str, Method]:
+    """Every baseline of ``identifier.baselines`` with its parameters (``params`` overrides
+    :func:`default_params`), and the empty graph (the reference every method must beat)."""
+    prm = {**default_params(protocol), **(params or {})}
+    pb, kal, thr = prm["paper_baseline"], prm["kalofolias"], prm["distance_threshold"]
+    acc, acc1 = prm["acceleration_regression"], prm["acceleration_regression_first_order"]
+    return {
+        "paper_baseline": lambda x: baselines.paper_baseline(x, **pb, iterations=iterations),
+        "kalofolias": lambda x: baselines.kalofolias(x, **kal, iterations=iterations),
+        "distance_threshold": lambda x: baselines.distance_threshold(x, **thr),
+        "neg_mean_distance": baselines.neg_mean_distance,
+        "partial_correlation": lambda x: baselines.partial_correlation(
+            x, **prm["partial_correlation"]
+        ),
+        "partial_correlation_centred": baselines.partial_correlation_centred,
+        "var1_least_squares": lambda x: baselines.var1_least_squares(
+            x, **prm["var1_least_squares"]
+        ),
+        "acceleration_regression": lambda x: baselines.acceleration_regression(x, **acc),
+        "acceleration_regression_first_order": lambda x: baselines.acceleration_regression(
+            x, **acc1, first_order=True
+        ),
+        "spectral_precision": baselines.spectral_precision,
+        "spectral_precision_thresholded": lambda x: baselines.spectral_precision(
+            x, **prm["spectral_precision_thresholded"]
+        ),
+        "empty": _empty,
     }

@@ -6,12 +6,15 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from .config import EvaluateConfig
+from .tuning import describe
 
 if TYPE_CHECKING:
     from .evaluate import ProtocolResult
 
-REFERENCE = {"empty", "neg_mean_distance"}
-"""Methods that are references, not baselines (the best baseline is chosen without them)."""
+REFERENCE = {"empty"}
+"""Methods that are references, not baselines (the best baseline is chosen without them):
+the empty graph; every fixed statistic (neg_mean_distance, spectral_precision,
+acceleration_regression, …) counts as a baseline."""
 
 
 def _f(x: object, digits: int = 3) -> str:
@@ -73,12 +76,54 @@ def _gaussian_md(result: ProtocolResult) -> str:
         ba, bf = best_baseline(g, models, "auroc"), best_baseline(g, models, "f1_at_k")
         line += [f"{_f(g[ba]['auroc'])} ({ba})", f"{_f(g[bf]['f1_at_k'])} ({bf})"]
         target = formation_target(g, models)
-        if result.name == "physical":
-            ok = float(first["auroc"]) >= 0.95
-            target = "met (AUROC ≥ 0.95)" if ok else "**not met**: AUROC < 0.95"
         line += [_f(g["empty"]["l1_sum"], 1), target]
         lines.append(line)
     return _table(header, lines)
+
+
+def physical_target(group: dict[str, dict[str, Any]], models: list[str]) -> str:
+    """Issue targets: AUROC ≥ 0.99 at 5000 steps, ≥ 0.95 at 2000, ≥ best baseline always."""
+    ours = group[models[0]]
+    auc, window = float(ours["auroc"]), int(ours["window"])
+    misses = []
+    floor = {5000: 0.99, 2000: 0.95}.get(window) if int(ours["stride"]) == 1 else None
+    if floor is not None and auc < floor:
+        misses.append(f"AUROC < {floor}")
+    b = best_baseline(group, models, "auroc")
+    if auc < float(group[b]["auroc"]) - 1e-9:
+        misses.append(f"AUROC < {b}")
+    return "met" if not misses else "**not met**: " + "; ".join(misses)
+
+
+def _curve_md(result: ProtocolResult, metric: str, label: str, target) -> str:
+    """One row per cell of a curve protocol: every model's ``metric``, the best baseline's, the
+    acceleration regression's and neg_mean_distance's, and the target check."""
+    models = result.models
+    keys = [k for k in result.key_names if k != "n"]
+    header = [*keys, *[f"{m} {label}" for m in models], f"best baseline {label}"]
+    header += [f"acceleration_regression {label}", f"neg_mean_distance {label}", "target"]
+    lines = []
+    for g in cells(result):
+        first = g[models[0]]
+        b = best_baseline(g, models, metric)
+        line = [str(first[k]) for k in keys]
+        line += [_f(g[m][metric]) for m in models]
+        line += [f"{_f(g[b][metric])} ({b})"]
+        line += [_f(g[m][metric]) for m in ("acceleration_regression", "neg_mean_distance")]
+        lines.append([*line, target(g, models)])
+    return _table(header, lines)
+
+
+def outage_target(group: dict[str, dict[str, Any]], models: list[str]) -> str:
+    """Issue target: F1@|E| ≥ 0.95 against the degraded graph (windows of at most 100 steps),
+    and ≥ the best baseline."""
+    ours = group[models[0]]
+    f1k = float(ours["f1_at_k"])
+    misses = [] if f1k >= 0.95 else ["F1@\\|E\\| < 0.95"]
+    b = best_baseline(group, models, "f1_at_k")
+    if f1k < float(group[b]["f1_at_k"]) - 1e-9:
+        misses.append(f"F1@\\|E\\| < {b}")
+    return "met" if not misses else "**not met**: " + "; ".join(misses)
 
 
 def _size_md(result: ProtocolResult) -> str:
@@ -173,8 +218,20 @@ def full_table(result: ProtocolResult) -> str:
 
 def markdown(result: ProtocolResult, cfg: EvaluateConfig) -> str:
     """The protocol's summary table, then every method's numbers."""
-    body = {"flocking": _flocking_md, "size": _size_md}.get(result.name, _gaussian_md)(result)
+    if result.name == "physical":
+        body = _curve_md(result, "auroc", "AUROC", physical_target)
+    elif result.name == "flocking-outages":
+        body = _curve_md(result, "f1_at_k", "F1@\\|E\\|", outage_target)
+    else:
+        body = {"flocking": _flocking_md, "size": _size_md}.get(result.name, _gaussian_md)(result)
+    tuned = (
+        "Baselines tuned on a validation split of this protocol (other seeds): "
+        + describe(result.tuned)
+        + ".\n\n"
+        if result.tuned
+        else "Baselines at their default parameters (not tuned).\n\n"
+    )
     return (
-        f"### {result.name} ({result.seconds:.0f} s)\n\n{body}\n"
+        f"### {result.name} ({result.seconds:.0f} s)\n\n{tuned}{body}\n"
         f"<details><summary>all methods</summary>\n\n{full_table(result)}\n</details>\n"
     )
