@@ -14,7 +14,6 @@ Windows stream to chunk files as they are generated (docs/datasets.md).
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from tqdm import tqdm
 import envs
 
 from .config import RecordConfig, to_dict
-from .dataset import METADATA_NAME, DatasetWriter, open_dataset
+from .dataset import DatasetWriter, open_dataset, remove_dataset
 from .heldout import collect_windows, draw_episode
 from .runtime import episode_rng
 
@@ -84,18 +83,17 @@ def generate(cfg: RecordConfig) -> Iterator[tuple[np.ndarray, np.ndarray]]:
 
 
 def _prepare_out(path: Path, overwrite: bool) -> None:
-    if path.exists() and not path.is_dir():
+    """Make ``path`` an empty place for a new dataset; with ``overwrite`` replace an old one.
+
+    Only a swarmgraph dataset (or the chunk files of an interrupted recording) is ever
+    deleted, and only its own files (`training.dataset.remove_dataset`).
+    """
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
         raise ValueError(f"out {str(path)!r} exists and is not a directory")
     if path.is_dir() and any(path.iterdir()):
         if not overwrite:
             raise ValueError(f"out {str(path)!r} is not empty; pass --overwrite to replace it")
-        # Invalidate first, so a crash while deleting never leaves a dataset listing gone chunks.
-        (path / METADATA_NAME).unlink(missing_ok=True)
-        for child in path.iterdir():
-            if child.is_dir():
-                shutil.rmtree(child)
-            else:
-                child.unlink()
+        remove_dataset(path)
     path.mkdir(parents=True, exist_ok=True)
 
 
