@@ -100,7 +100,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path: Path) -> None:
     kills = 0
     targets = np.sort(rng.choice(np.arange(2, STEPS - 1), size=KILLS, replace=False))
     for target in [*targets.tolist(), None]:
-        resume = (run_dir / "checkpoint.pt").exists()
+        resume = (run_dir / "config.json").exists()  # a new run never reuses a run directory
         proc = subprocess.Popen(
             _command(tmp_path, "killed", resume=resume),
             env=env,

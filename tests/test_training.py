@@ -187,11 +187,10 @@ def test_resume_equals_uninterrupted(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert _rows(straight.run_dir, "eval") == _rows(resumed.run_dir, "eval")
 
 
-def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+def test_resume_of_a_folder_that_is_no_run_is_a_clear_error(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
-    (tmp_path / "empty" / "config.json").write_text(json.dumps({"env": "flocking"}))
     cfg = tiny_config(tmp_path, resume=str(tmp_path / "empty"))
-    with pytest.raises(FileNotFoundError, match=re.escape("no checkpoint.pt")):
+    with pytest.raises(FileNotFoundError, match=re.escape("no config.json, not a run directory")):
         train_online(cfg)
 
 

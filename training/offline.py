@@ -10,6 +10,7 @@ gradients are averaged (`training.distributed`); only rank 0 writes files.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import time
@@ -29,7 +30,7 @@ from .config import OfflineConfig, from_dict, to_dict
 from .dataset import BatchRef, Dataset, open_dataset
 from .heldout import WindowBatch, evaluate
 from .metrics_log import MetricsLog
-from .runtime import model_generator, prepare_run_dir
+from .runtime import atomic_write, model_generator, new_run_dir, prepare_run_dir
 from .step import train_step
 
 
@@ -156,14 +157,18 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
         saved = json.loads((run_dir / "config.json").read_text())
         cfg = from_dict(OfflineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
     else:
-        run_dir = Path(cfg.run_root) / cfg.run_name
+        run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name, say=world.is_main)
+        if fresh is not None:
+            cfg = dataclasses.replace(cfg, name=fresh)
     _check(cfg)
     cache = int(cfg.cache_mb * 2**20)
     data = [open_dataset(p, cache_bytes=cache) for p in cfg.datasets]
     split = heldout_split(cfg, data)
+    ddp.barrier(world)  # every process chose the run directory before rank 0 writes to it
     if world.is_main:
         prepare_run_dir(run_dir)
-        (run_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=2))
+        text = json.dumps(to_dict(cfg), indent=2).encode()
+        atomic_write(run_dir / "config.json", lambda f: f.write(text))
     ddp.barrier(world)
 
     model = _build_model(cfg, world.device)

@@ -10,7 +10,9 @@ progress up to the checkpoint and continues exactly as an uninterrupted run woul
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +24,7 @@ from tqdm import tqdm
 import envs
 from identifier import GraphIdentifier, SolverState, metrics
 
-from .checkpointing import Progress, load_training_state, save_training_state
+from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
 from .config import OnlineConfig, from_dict, to_dict
 from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
 from .metrics_log import MetricsLog
@@ -30,6 +32,7 @@ from .runtime import (
     atomic_write,
     episode_rng,
     model_generator,
+    new_run_dir,
     prepare_run_dir,
     resolve_device,
 )
@@ -102,7 +105,9 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
         saved = json.loads((run_dir / "config.json").read_text())
         cfg = from_dict(OnlineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
     else:
-        run_dir = Path(cfg.run_root) / cfg.run_name
+        run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name)
+        if fresh is not None:
+            cfg = dataclasses.replace(cfg, name=fresh)
     prepare_run_dir(run_dir)
     text = json.dumps(to_dict(cfg), indent=2).encode()
     atomic_write(run_dir / "config.json", lambda f: f.write(text))
@@ -111,8 +116,10 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     average = parameter_average(model) if cfg.ema_decay > 0 else None
     progress, solver_state = Progress(), None
-    if cfg.resume is not None:
+    if cfg.resume is not None and (run_dir / CHECKPOINT_NAME).is_file():
         progress, solver_state, _ = load_training_state(run_dir, model, optimizer, average)
+    elif cfg.resume is not None:
+        print(f"{run_dir}: no checkpoint yet; the run restarts from step 0", file=sys.stderr)
     log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
     heldout = build_heldout(
         cfg.env,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -14,6 +15,8 @@ import torch
 
 MIN_FREE_BYTES = 64 * 2**20
 """A run refuses to start with less free disk than this in its run directory."""
+RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl")
+"""Files whose presence makes a directory a run directory (a new run never replaces them)."""
 
 
 def resolve_device(device: str) -> torch.device:
@@ -70,6 +73,53 @@ def prepare_run_dir(path: Path) -> Path:
             f"need at least {MIN_FREE_BYTES / 2**20:.0f} MiB"
         )
     return path
+
+
+def run_files(path: Path) -> list[str]:
+    """The `RUN_FILES` present in ``path`` (empty: no run lives there)."""
+    return [name for name in RUN_FILES if (path / name).exists()]
+
+
+def new_run_dir(
+    run_root: str, name: str | None, default: str, *, say: bool = True
+) -> tuple[Path, str | None]:
+    """The directory of a new (not resumed) run; an earlier run's directory is never reused.
+
+    Args:
+        run_root: the folder holding run directories.
+        name: the run name asked for (``--name``), or None for ``default``.
+        default: the default name (e.g. ``flocking-seed0``).
+        say: print the fresh name chosen on stderr (only one process of a group says it).
+
+    Returns:
+        the run directory and, when the default directory already held a run, the fresh
+        name chosen instead (``default-2``, ``default-3``, ...), else None.
+
+    Raises:
+        FileExistsError: if ``--name`` names a directory that holds a run.
+    """
+    root = Path(run_root)
+    wanted = root / (name or default)
+    held = run_files(wanted)
+    if not held:
+        return wanted, None
+    if name is not None:
+        raise FileExistsError(
+            f"run directory {str(wanted)!r} already holds a run ({', '.join(held)}); "
+            f"pass --resume {wanted} to continue it, or --name OTHER for a new run "
+            "(nothing is deleted; remove the directory yourself to start over)"
+        )
+    suffix = 2
+    while run_files(root / f"{default}-{suffix}"):
+        suffix += 1
+    fresh = f"{default}-{suffix}"
+    if say:
+        print(
+            f"{wanted} holds an earlier run; this run writes {root / fresh} "
+            f"(--resume {wanted} continues the earlier one)",
+            file=sys.stderr,
+        )
+    return root / fresh, fresh
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:

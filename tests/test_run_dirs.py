@@ -1,0 +1,119 @@
+"""A new run never destroys an earlier one; a run killed before its first checkpoint resumes."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+
+from identifier import IdentifierConfig
+from training.config import EpisodeConfig, EvalConfig, OfflineConfig, OnlineConfig, RecordConfig
+from training.offline import train_offline
+from training.online import train_online
+from training.record import record
+
+
+def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
+    cfg = OnlineConfig(
+        steps=4,
+        seed=3,
+        window=4,
+        eval_every=2,
+        checkpoint_every=2,
+        rerun="none",
+        run_root=str(tmp_path / "runs"),
+        name="tiny",
+        progress=False,
+        device="cpu",
+        episodes=EpisodeConfig(n_robots=(5,), max_cycles=20),
+        evaluation=EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=1),
+        identifier=IdentifierConfig(
+            calibration="pairwise", solver_iterations=40, grad_iterations=4
+        ),
+    )
+    return dataclasses.replace(cfg, **kw)
+
+
+def _digest(run_dir: Path) -> dict[str, str]:
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(run_dir.iterdir())
+        if p.is_file() and not p.name.startswith(".")
+    }
+
+
+def _rows(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_a_second_run_under_the_same_name_is_refused_and_the_first_kept(tmp_path: Path) -> None:
+    first = train_online(tiny(tmp_path))
+    before = _digest(first.run_dir)
+    assert {"checkpoint.pt", "metrics.jsonl", "config.json"} <= set(before)
+    with pytest.raises(FileExistsError) as info:
+        train_online(tiny(tmp_path, seed=4))
+    message = str(info.value)
+    assert str(first.run_dir) in message and "--resume" in message and "--name" in message
+    assert _digest(first.run_dir) == before, "the earlier run was changed"
+
+
+def test_the_default_name_twice_like_make_run_keeps_both_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    first = train_online(tiny(tmp_path, name=None))
+    assert first.run_dir.name == "flocking-seed3"
+    before = _digest(first.run_dir)
+    second = train_online(tiny(tmp_path, name=None))
+    assert second.run_dir.name == "flocking-seed3-2"
+    assert "flocking-seed3 holds an earlier run" in capsys.readouterr().err
+    assert _digest(first.run_dir) == before
+    assert _rows(second.run_dir) == _rows(first.run_dir)  # same seed, same run
+    saved = json.loads((second.run_dir / "config.json").read_text())
+    assert saved["name"] == "flocking-seed3-2"  # --resume of the second run finds itself
+    assert train_online(tiny(tmp_path, name=None)).run_dir.name == "flocking-seed3-3"
+
+
+def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(tmp_path: Path) -> None:
+    straight = train_online(tiny(tmp_path / "a"))
+    cut = tiny(tmp_path / "b")
+    killed = train_online(dataclasses.replace(cut, steps=1, checkpoint_every=0))
+    (killed.run_dir / "checkpoint.pt").unlink()  # as if killed before any checkpoint
+    config = json.loads((killed.run_dir / "config.json").read_text())
+    config["steps"] = 4  # what the run was launched with
+    (killed.run_dir / "config.json").write_text(json.dumps(config))
+    resumed = train_online(dataclasses.replace(cut, resume=str(killed.run_dir)))
+    assert _rows(resumed.run_dir) == _rows(straight.run_dir)
+
+
+def test_offline_run_under_a_taken_name_is_refused(tmp_path: Path) -> None:
+    data = record(
+        RecordConfig(
+            source="gaussian",
+            n_episodes=8,
+            samples=20,
+            out=str(tmp_path / "ds"),
+            progress=False,
+            episodes=EpisodeConfig(n_robots=(5,)),
+        )
+    )
+    cfg = OfflineConfig(
+        datasets=(str(data),),
+        steps=2,
+        batch_size=4,
+        eval_every=0,
+        checkpoint_every=0,
+        run_root=str(tmp_path / "runs"),
+        name="off",
+        device="cpu",
+        progress=False,
+        identifier=IdentifierConfig(solver_iterations=30, grad_iterations=3),
+    )
+    first = train_offline(cfg)
+    before = _digest(first.run_dir)
+    with pytest.raises(FileExistsError, match=r"already holds a run"):
+        train_offline(cfg)
+    assert _digest(first.run_dir) == before
+    assert train_offline(dataclasses.replace(cfg, name=None)).run_dir.name == "offline-seed0"
