@@ -4,31 +4,48 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
+from typing import IO
+
+from .runtime import atomic_write
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Every complete row of a metrics file (a torn last line from a crash is skipped)."""
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
 
 
 class MetricsLog:
-    """Append-only JSONL metrics, truncated on resume to the checkpoint's step.
+    """Append-only JSONL metrics, cut on resume to the checkpoint's step.
 
     Lines written after the last checkpoint are dropped when a run resumes, so a
-    resumed run's file equals an uninterrupted run's file.
+    resumed run's file equals an uninterrupted run's file. The cut is atomic: the kept
+    rows go to a temporary file (fsynced) that replaces the old file, so a crash during
+    the rewrite leaves the old file whole; only then is the file opened for appending.
     """
 
     def __init__(self, path: Path, *, resume_step: int = 0) -> None:
         self.path = path
         self.rows: list[dict] = []
-        if resume_step > 0 and path.exists():
-            for line in path.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:  # a torn last line from a crash
-                    continue
-                if row.get("step", math.inf) <= resume_step:
-                    self.rows.append(row)
-        self._handle = path.open("w")
-        for row in self.rows:
-            self._handle.write(json.dumps(row) + "\n")
-        self._handle.flush()
+        if path.exists():
+            kept = [r for r in read_rows(path) if r.get("step", math.inf) <= resume_step]
+
+            def write(handle: IO[bytes]) -> None:
+                for row in kept:
+                    handle.write((json.dumps(row) + "\n").encode())
+
+            atomic_write(path, write)
+            self.rows = kept
+        self._handle = path.open("a")
 
     def write(self, step: int, split: str, values: dict[str, float]) -> None:
         """Append one row and flush it."""
@@ -36,6 +53,11 @@ class MetricsLog:
         self.rows.append(row)
         self._handle.write(json.dumps(row) + "\n")
         self._handle.flush()
+
+    def sync(self) -> None:
+        """Flush and fsync the rows written so far (before a checkpoint that covers them)."""
+        self._handle.flush()
+        os.fsync(self._handle.fileno())
 
     def close(self) -> None:
         """Close the file."""

@@ -186,6 +186,8 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
         raise ValueError(f"datasets {cfg.datasets!r} give no minibatch of >= {world.size} windows")
 
     def save() -> None:
+        if log is not None:
+            log.sync()  # the rows the checkpoint covers are on disk before it is
         if world.is_main:
             save_training_state(
                 run_dir, model, optimizer, progress, config=to_dict(cfg), solver_state=None

@@ -258,6 +258,7 @@ class _Loop:
             self._checkpoint()
 
     def _checkpoint(self) -> None:
+        self.log.sync()  # the rows the checkpoint covers are on disk before it is
         save_training_state(
             self.run_dir,
             self.model,
