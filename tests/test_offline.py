@@ -99,13 +99,31 @@ def test_heldout_windows_never_trained_on(tmp_path: Path, tiny_dataset: Path) ->
     assert epoch_plan(cfg, data, split, 0, 1) != epoch_plan(cfg, data, split, 1, 1)
 
 
-def test_resume_equals_uninterrupted(tmp_path: Path, tiny_dataset: Path) -> None:
-    # 7 steps crosses an epoch boundary (3 minibatches per epoch) and resumes mid-epoch.
+class _Crash(Exception):
+    pass
+
+
+def test_resume_equals_uninterrupted(
+    tmp_path: Path, tiny_dataset: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # 7 steps cross an epoch boundary (3 minibatches per epoch); the run dies right after
+    # its step-4 checkpoint and resumes mid-epoch (a resumed run keeps its --steps).
+    import training.offline as offline
+
     straight = train_offline(tiny_config(tmp_path / "a", tiny_dataset, steps=7))
-    cut = tiny_config(tmp_path / "b", tiny_dataset, steps=4)
-    first = train_offline(cut)
-    assert first.step == 4
-    resumed = train_offline(dataclasses.replace(cut, steps=7, resume=str(first.run_dir)))
+    save = offline.save_training_state
+
+    def save_then_die(run_dir, model, optimizer, progress, **kw):
+        save(run_dir, model, optimizer, progress, **kw)
+        if progress.step == 4:
+            raise _Crash
+
+    monkeypatch.setattr(offline, "save_training_state", save_then_die)
+    cut = tiny_config(tmp_path / "b", tiny_dataset, steps=7, checkpoint_every=2)
+    with pytest.raises(_Crash):
+        train_offline(cut)
+    monkeypatch.setattr(offline, "save_training_state", save)
+    resumed = train_offline(dataclasses.replace(cut, resume=str(tmp_path / "b/runs/tiny")))
     assert resumed.step == 7
     a = GraphIdentifier.from_checkpoint(straight.run_dir / "checkpoint.pt").state_dict()
     b = GraphIdentifier.from_checkpoint(resumed.run_dir / "checkpoint.pt").state_dict()

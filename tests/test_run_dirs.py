@@ -76,15 +76,30 @@ def test_the_default_name_twice_like_make_run_keeps_both_runs(
     assert train_online(tiny(tmp_path, name=None)).run_dir.name == "flocking-seed3-3"
 
 
-def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(tmp_path: Path) -> None:
+class _Killed(Exception):
+    pass
+
+
+def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import training.online as online
+
     straight = train_online(tiny(tmp_path / "a"))
+
+    def killed(*args: object, **kw: object) -> None:
+        raise _Killed  # dies as its first checkpoint would be written
+
+    monkeypatch.setattr(online, "save_training_state", killed)
     cut = tiny(tmp_path / "b")
-    killed = train_online(dataclasses.replace(cut, steps=1, checkpoint_every=0))
-    (killed.run_dir / "checkpoint.pt").unlink()  # as if killed before any checkpoint
-    config = json.loads((killed.run_dir / "config.json").read_text())
-    config["steps"] = 4  # what the run was launched with
-    (killed.run_dir / "config.json").write_text(json.dumps(config))
-    resumed = train_online(dataclasses.replace(cut, resume=str(killed.run_dir)))
+    with pytest.raises(_Killed):
+        train_online(cut)
+    monkeypatch.undo()
+    run_dir = tmp_path / "b" / "runs" / "tiny"
+    assert not (run_dir / "checkpoint.pt").exists() and _rows(run_dir)
+    with pytest.raises(FileExistsError):
+        train_online(cut)  # a fresh start would replace its metrics: refused
+    resumed = train_online(dataclasses.replace(cut, resume=str(run_dir)))
     assert _rows(resumed.run_dir) == _rows(straight.run_dir)
 
 

@@ -12,9 +12,12 @@ from pathlib import Path
 
 import torch
 
-from identifier import GraphIdentifier
+from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import load_checkpoint, save_checkpoint
 from identifier.solver import SolverState
+
+from .config import from_dict, to_dict
+from .resume import config_mismatch
 
 CHECKPOINT_NAME = "checkpoint.pt"
 
@@ -70,20 +73,49 @@ def save_training_state(
     return path
 
 
+def _check_belongs(path: Path, data: dict, config: object) -> None:
+    """Refuse a checkpoint whose saved run config is not ``config`` (another env, model...)."""
+    try:
+        written = to_dict(from_dict(type(config), dict(data["run_config"])))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{str(path)!r} holds another kind of run ({exc})") from exc
+    expected = to_dict(config)
+    wrong = config_mismatch(written, expected)
+    model_cfg = to_dict(from_dict(IdentifierConfig, dict(data["identifier_config"])))
+    if "identifier" in written and model_cfg != written["identifier"]:
+        wrong.append("identifier_config: the model's config is not the run's identifier")
+    if wrong:
+        raise ValueError(
+            f"{str(path)!r} does not belong to the run in its directory ({'; '.join(wrong)}); "
+            "refusing to resume from it"
+        )
+
+
 def load_training_state(
     run_dir: Path,
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
     average: GraphIdentifier | None = None,
+    *,
+    config: object | None = None,
 ) -> tuple[Progress, SolverState | None, dict]:
     """Restore model, optimiser (and parameter average) in place from ``run_dir/checkpoint.pt``.
+
+    Args:
+        run_dir: the run directory.
+        model: the model to restore (training weights).
+        optimizer: its optimiser.
+        average: the parameter average to restore, if the run keeps one.
+        config: the run's configuration (from its ``config.json``); the checkpoint's saved
+            run config must match it (env, identifier, ...) before anything is loaded.
 
     Returns:
         the progress counters, the solver warm start and the run's saved config dict.
 
     Raises:
         FileNotFoundError: if the run directory holds no checkpoint.
-        ValueError: if the file is not a swarmgraph training checkpoint.
+        ValueError: if the file is not a swarmgraph training checkpoint, or belongs to
+            another run than ``config``.
     """
     path = run_dir / CHECKPOINT_NAME
     if not path.is_file():
@@ -92,6 +124,8 @@ def load_training_state(
     for key in ("run_config", "optimizer", "progress"):
         if key not in data:
             raise ValueError(f"{str(path)!r} is a model checkpoint without training state ({key})")
+    if config is not None:
+        _check_belongs(path, data, config)
     if average is not None:
         if "train_model" not in data:
             raise ValueError(f"{str(path)!r} holds no parameter average to resume")

@@ -25,11 +25,12 @@ from tqdm import tqdm
 from identifier import GraphIdentifier, metrics
 
 from . import distributed as ddp
-from .checkpointing import Progress, load_training_state, save_training_state
-from .config import OfflineConfig, from_dict, to_dict
+from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
+from .config import OfflineConfig, to_dict
 from .dataset import BatchRef, Dataset, open_dataset
 from .heldout import WindowBatch, evaluate
 from .metrics_log import MetricsLog
+from .resume import resumed_config
 from .runtime import atomic_write, model_generator, new_run_dir, prepare_run_dir
 from .step import train_step
 
@@ -154,8 +155,7 @@ def train_offline(cfg: OfflineConfig) -> OfflineResult:
 def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
-        saved = json.loads((run_dir / "config.json").read_text())
-        cfg = from_dict(OfflineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
+        cfg = resumed_config(cfg, run_dir)
     else:
         run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name, say=world.is_main)
         if fresh is not None:
@@ -174,8 +174,8 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
     model = _build_model(cfg, world.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     progress = Progress()
-    if cfg.resume is not None:
-        progress, _, _ = load_training_state(run_dir, model, optimizer)
+    if cfg.resume is not None and (run_dir / CHECKPOINT_NAME).is_file():
+        progress, _, _ = load_training_state(run_dir, model, optimizer, config=cfg)
     ddp.broadcast_parameters(model, world)
     heldout = heldout_batches(cfg, data, split) if world.is_main else []
     log = None

@@ -25,9 +25,10 @@ import envs
 from identifier import GraphIdentifier, SolverState, metrics
 
 from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
-from .config import OnlineConfig, from_dict, to_dict
+from .config import OnlineConfig, to_dict
 from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
 from .metrics_log import MetricsLog
+from .resume import resumed_config
 from .runtime import (
     atomic_write,
     episode_rng,
@@ -100,10 +101,8 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     device = resolve_device(cfg.device)
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
-        if not (run_dir / "config.json").is_file():
-            raise FileNotFoundError(f"resume {cfg.resume!r}: no config.json, not a run directory")
-        saved = json.loads((run_dir / "config.json").read_text())
-        cfg = from_dict(OnlineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
+        cfg = resumed_config(cfg, run_dir)
+        check_online(cfg)
     else:
         run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name)
         if fresh is not None:
@@ -117,7 +116,9 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     average = parameter_average(model) if cfg.ema_decay > 0 else None
     progress, solver_state = Progress(), None
     if cfg.resume is not None and (run_dir / CHECKPOINT_NAME).is_file():
-        progress, solver_state, _ = load_training_state(run_dir, model, optimizer, average)
+        progress, solver_state, _ = load_training_state(
+            run_dir, model, optimizer, average, config=cfg
+        )
     elif cfg.resume is not None:
         print(f"{run_dir}: no checkpoint yet; the run restarts from step 0", file=sys.stderr)
     log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
