@@ -98,3 +98,12 @@ def test_a_checkpoint_of_another_model_config_is_refused(
     shutil.copy(other.run_dir / "checkpoint.pt", run_dir / "checkpoint.pt")
     with pytest.raises(ValueError, match=r"identifier\.pre_layers: \(2, 8, 2\) in the checkpoint"):
         train_online(_bare_resume(run_dir))
+
+
+def test_resuming_a_finished_run_adds_no_row_and_keeps_the_checkpoint(tmp_path: Path) -> None:
+    done = train_online(tiny(tmp_path, steps=3, eval_every=0))  # the final eval only
+    rows, ckpt = _rows(done.run_dir), _sha(done.run_dir / "checkpoint.pt")
+    again = train_online(_bare_resume(done.run_dir))
+    assert _rows(done.run_dir) == rows, "a finished run grew a duplicate row"
+    assert _sha(done.run_dir / "checkpoint.pt") == ckpt
+    assert again.step == 3 and again.final_eval == done.final_eval

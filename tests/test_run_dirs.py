@@ -103,7 +103,7 @@ def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(
     assert _rows(resumed.run_dir) == _rows(straight.run_dir)
 
 
-def test_offline_run_under_a_taken_name_is_refused(tmp_path: Path) -> None:
+def _offline(tmp_path: Path, **kw: object) -> OfflineConfig:
     data = record(
         RecordConfig(
             source="gaussian",
@@ -116,6 +116,7 @@ def test_offline_run_under_a_taken_name_is_refused(tmp_path: Path) -> None:
     )
     cfg = OfflineConfig(
         datasets=(str(data),),
+        heldout_fraction=0.25,
         steps=2,
         batch_size=4,
         eval_every=0,
@@ -126,9 +127,24 @@ def test_offline_run_under_a_taken_name_is_refused(tmp_path: Path) -> None:
         progress=False,
         identifier=IdentifierConfig(solver_iterations=30, grad_iterations=3),
     )
+    return dataclasses.replace(cfg, **kw)
+
+
+def test_offline_run_under_a_taken_name_is_refused(tmp_path: Path) -> None:
+    cfg = _offline(tmp_path)
     first = train_offline(cfg)
     before = _digest(first.run_dir)
     with pytest.raises(FileExistsError, match=r"already holds a run"):
         train_offline(cfg)
     assert _digest(first.run_dir) == before
     assert train_offline(dataclasses.replace(cfg, name=None)).run_dir.name == "offline-seed0"
+
+
+def test_resuming_a_finished_offline_run_adds_no_row(tmp_path: Path) -> None:
+    cfg = _offline(tmp_path, steps=3, eval_every=2)
+    done = train_offline(cfg)
+    rows = _rows(done.run_dir)
+    assert [r["step"] for r in rows if r["split"] == "eval"] == [2, 3]
+    again = train_offline(OfflineConfig(resume=str(done.run_dir), progress=False))
+    assert _rows(done.run_dir) == rows
+    assert again.final_eval == done.final_eval

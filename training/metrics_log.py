@@ -47,6 +47,13 @@ class MetricsLog:
             self.rows = kept
         self._handle = path.open("a")
 
+    def logged(self, step: int, split: str) -> dict[str, float] | None:
+        """The values of the ``split`` row at ``step`` already in the file, if there is one."""
+        for row in reversed(self.rows):
+            if row.get("step") == step and row.get("split") == split:
+                return {k: v for k, v in row.items() if k not in ("step", "split")}
+        return None
+
     def write(self, step: int, split: str, values: dict[str, float]) -> None:
         """Append one row and flush it."""
         row = {"step": step, "split": split, **values}

@@ -193,13 +193,17 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
                 run_dir, model, optimizer, progress, config=to_dict(cfg), solver_state=None
             )
 
-    last_eval: dict[str, float] = {}
+    logged = log.logged(progress.step, "eval") if log is not None else None
+    last_eval: dict[str, float] = logged or {}
+    eval_step = progress.step if logged is not None else -1  # a finished run is not re-evaluated
+    start_step = progress.step
 
     def run_eval() -> None:
-        nonlocal last_eval
+        nonlocal last_eval, eval_step
         if world.is_main and heldout and log is not None:
             last_eval = evaluate(model, heldout, threshold=cfg.threshold)
             log.write(progress.step, "eval", last_eval)
+        eval_step = progress.step
 
     bar = tqdm(total=cfg.steps, initial=progress.step, disable=not (cfg.progress and world.is_main))
     started, windows = time.perf_counter(), 0
@@ -236,9 +240,10 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
             if cfg.checkpoint_every and progress.step % cfg.checkpoint_every == 0:
                 save()
         rate = windows / max(time.perf_counter() - started, 1e-9)
-        if not cfg.eval_every or progress.step % cfg.eval_every != 0:
+        if eval_step != progress.step:
             run_eval()
-        save()
+        if progress.step != start_step:
+            save()
     finally:
         bar.close()
         if log is not None:

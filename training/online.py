@@ -135,6 +135,9 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     logger.log_config(to_dict(cfg))
     loop = _Loop(cfg, model, optimizer, device, heldout, logger, log, run_dir)
     loop.average, loop.progress, loop.solver_state = average, progress, solver_state
+    logged = log.logged(progress.step, "eval")  # resuming a finished run: its last eval row
+    if logged is not None:
+        loop.last_eval = {**logged, "step": progress.step}
     try:
         loop.run()
     finally:
@@ -204,7 +207,8 @@ class _Loop:
             env.close()
         if not self.last_eval or self.last_eval.get("step") != self.progress.step:
             self._evaluate()
-        self._checkpoint()
+        if self.progress.step != started_step:  # a finished run resumed has nothing to save
+            self._checkpoint()
 
     def _update(self, team, wins, t, bar, started, started_step) -> None:
         cfg = self.cfg
