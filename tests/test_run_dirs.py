@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ from training.config import EpisodeConfig, EvalConfig, OfflineConfig, OnlineConf
 from training.offline import train_offline
 from training.online import train_online
 from training.record import record
+from training.runtime import RunLock
 
 
 def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
@@ -148,3 +150,16 @@ def test_resuming_a_finished_offline_run_adds_no_row(tmp_path: Path) -> None:
     again = train_offline(OfflineConfig(resume=str(done.run_dir), progress=False))
     assert _rows(done.run_dir) == rows
     assert again.final_eval == done.final_eval
+
+
+def test_a_second_trainer_on_a_run_directory_in_use_is_refused(tmp_path: Path) -> None:
+    done = train_online(tiny(tmp_path, steps=2))
+    rows = _rows(done.run_dir)
+    with RunLock(done.run_dir):  # as a trainer still running on it would hold it
+        with pytest.raises(RuntimeError, match=rf"in use by another trainer \(pid {os.getpid()}\)"):
+            train_online(dataclasses.replace(tiny(tmp_path, steps=2), resume=str(done.run_dir)))
+    assert _rows(done.run_dir) == rows
+    train_online(dataclasses.replace(tiny(tmp_path, steps=2), resume=str(done.run_dir)))  # free
+    offline = train_offline(_offline(tmp_path))
+    with RunLock(offline.run_dir), pytest.raises(RuntimeError, match="in use by another"):
+        train_offline(OfflineConfig(resume=str(offline.run_dir), progress=False))

@@ -10,6 +10,7 @@ gradients are averaged (`training.distributed`); only rank 0 writes files.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -31,7 +32,7 @@ from .dataset import BatchRef, Dataset, open_dataset
 from .heldout import WindowBatch, evaluate
 from .metrics_log import MetricsLog
 from .resume import resumed_config
-from .runtime import atomic_write, model_generator, new_run_dir, prepare_run_dir
+from .runtime import RunLock, atomic_write, model_generator, new_run_dir, prepare_run_dir
 from .step import train_step
 
 
@@ -153,6 +154,13 @@ def train_offline(cfg: OfflineConfig) -> OfflineResult:
 
 
 def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
+    with contextlib.ExitStack() as lock:  # rank 0 holds the run directory's lock
+        return _train_locked(cfg, world, lock)
+
+
+def _train_locked(
+    cfg: OfflineConfig, world: ddp.World, lock: contextlib.ExitStack
+) -> OfflineResult:
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
         cfg = resumed_config(cfg, run_dir)
@@ -167,6 +175,7 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
     ddp.barrier(world)  # every process chose the run directory before rank 0 writes to it
     if world.is_main:
         prepare_run_dir(run_dir)
+        lock.enter_context(RunLock(run_dir))  # one trainer per run directory
         text = json.dumps(to_dict(cfg), indent=2).encode()
         atomic_write(run_dir / "config.json", lambda f: f.write(text))
     ddp.barrier(world)

@@ -30,6 +30,7 @@ from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
 from .metrics_log import MetricsLog
 from .resume import resumed_config
 from .runtime import (
+    RunLock,
     atomic_write,
     episode_rng,
     model_generator,
@@ -101,16 +102,19 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     device = resolve_device(cfg.device)
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
-        cfg = resumed_config(cfg, run_dir)
-        check_online(cfg)
     else:
         run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name)
         if fresh is not None:
             cfg = dataclasses.replace(cfg, name=fresh)
     prepare_run_dir(run_dir)
-    text = json.dumps(to_dict(cfg), indent=2).encode()
-    atomic_write(run_dir / "config.json", lambda f: f.write(text))
+    with RunLock(run_dir):  # one trainer per run directory
+        if cfg.resume is not None:
+            cfg = resumed_config(cfg, run_dir)
+            check_online(cfg)
+        return _train(cfg, run_dir, device, logger)
 
+
+def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger) -> TrainResult:
     model = build_model(cfg, device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     average = parameter_average(model) if cfg.ema_decay > 0 else None
@@ -121,6 +125,8 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
         )
     elif cfg.resume is not None:
         print(f"{run_dir}: no checkpoint yet; the run restarts from step 0", file=sys.stderr)
+    text = json.dumps(to_dict(cfg), indent=2).encode()
+    atomic_write(run_dir / "config.json", lambda f: f.write(text))
     log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
     heldout = build_heldout(
         cfg.env,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 import sys
@@ -15,6 +16,8 @@ import torch
 
 MIN_FREE_BYTES = 64 * 2**20
 """A run refuses to start with less free disk than this in its run directory."""
+LOCK_NAME = ".lock"
+"""The lock file of a run directory (`RunLock`)."""
 RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl")
 """Files whose presence makes a directory a run directory (a new run never replaces them)."""
 
@@ -120,6 +123,42 @@ def new_run_dir(
             file=sys.stderr,
         )
     return root / fresh, fresh
+
+
+class RunLock:
+    """An exclusive lock on a run directory, held while a trainer writes to it.
+
+    ``flock`` on ``run_dir/.lock``: the kernel drops it when the process dies (SIGKILL
+    included), so a crashed run never leaves a stale lock; a second trainer on the same
+    directory is refused instead of interleaving its metrics with the first one's.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = Path(run_dir) / LOCK_NAME
+        self._handle: IO[str] | None = None
+
+    def __enter__(self) -> RunLock:
+        handle = self.path.open("a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            owner = handle.read().strip() or "unknown"
+            handle.close()
+            raise RuntimeError(
+                f"run directory {str(self.path.parent)!r} is in use by another trainer "
+                f"(pid {owner}); wait for it to end, or stop it, before using this directory"
+            ) from None
+        handle.truncate(0)
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        self._handle = handle
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._handle is not None:
+            self._handle.close()  # closing the file releases the lock
+            self._handle = None
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
