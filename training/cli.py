@@ -5,6 +5,9 @@ argv is parsed here and nowhere else; library code takes config objects.
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -12,6 +15,7 @@ import torch
 import tyro
 
 from .config import EvaluateConfig, MonitorConfig, OfflineConfig, OnlineConfig, RecordConfig
+from .runtime import Interrupted, RunDirError, raise_interrupt
 
 SUBCOMMANDS: dict[str, Callable[..., Any]] = {
     "train": OnlineConfig,
@@ -34,9 +38,35 @@ def parse(args: Sequence[str] | None = None) -> object:
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Parse the command line and run the chosen job."""
+    """Parse the command line and run the chosen job.
+
+    A refused input ends in one line on stderr and exit status 2 (``SWARMGRAPH_TRACEBACK=1``
+    shows the traceback); SIGINT or SIGTERM in one line and status 130 or 143 (training
+    checkpoints at the interrupt; see `training.runtime.Interrupted`).
+    """
     cfg = parse(args)
     torch.set_num_threads(1)  # small models: one thread is much faster on 2 cores
+    signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        _run(cfg)
+    except Interrupted as exc:
+        print(f"swarmgraph: interrupted by {exc}", file=sys.stderr)
+        sys.exit(128 + exc.signum)
+    except KeyboardInterrupt as exc:  # Ctrl-C outside the training loop, or a second one
+        signum = getattr(exc, "signum", signal.SIGINT)
+        name = signal.Signals(signum).name
+        print(
+            f"swarmgraph: interrupted by {name} (nothing saved at the interrupt)", file=sys.stderr
+        )
+        sys.exit(128 + signum)
+    except (ValueError, OSError, RunDirError) as exc:
+        if os.environ.get("SWARMGRAPH_TRACEBACK"):
+            raise
+        print(f"swarmgraph: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _run(cfg: object) -> None:
     if isinstance(cfg, OnlineConfig):
         from .online import summary, train_online
 

@@ -14,6 +14,7 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+import signal
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,7 +33,15 @@ from .dataset import BatchRef, Dataset, open_dataset
 from .heldout import WindowBatch, evaluate
 from .metrics_log import MetricsLog
 from .resume import resumed_config
-from .runtime import RunLock, atomic_write, model_generator, new_run_dir, prepare_run_dir
+from .runtime import (
+    Interrupted,
+    RunLock,
+    StopSignals,
+    atomic_write,
+    model_generator,
+    new_run_dir,
+    prepare_run_dir,
+)
 from .step import train_step
 
 
@@ -154,7 +163,7 @@ def train_offline(cfg: OfflineConfig) -> OfflineResult:
 
 
 def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
-    with contextlib.ExitStack() as lock:  # rank 0 holds the run directory's lock
+    with contextlib.ExitStack() as lock:  # the run directory's lock (rank 0), signal handlers
         return _train_locked(cfg, world, lock)
 
 
@@ -217,6 +226,7 @@ def _train_locked(
     bar = tqdm(total=cfg.steps, initial=progress.step, disable=not (cfg.progress and world.is_main))
     started, windows = time.perf_counter(), 0
     plan, plan_epoch = [], -1
+    stop = lock.enter_context(StopSignals())  # SIGINT/SIGTERM: checkpoint after this step
     try:
         while progress.step < cfg.steps:
             epoch, position = divmod(progress.step, plan_len)
@@ -234,7 +244,8 @@ def _train_locked(
                 model, optimizer, states, target, grad_clip=cfg.grad_clip, after_backward=hook
             )
             mae = float(metrics.mae(out.adj_hat, target).mean())
-            loss, mae = ddp.allreduce_sum([out.loss * weight, mae * weight], world)
+            asked = float(stop.requested is not None)  # every process stops after the same step
+            loss, mae, asked = ddp.allreduce_sum([out.loss * weight, mae * weight, asked], world)
             progress = Progress(progress.step + 1, epoch, position + 1)
             windows += total
             if log is not None:
@@ -248,6 +259,10 @@ def _train_locked(
                 run_eval()
             if cfg.checkpoint_every and progress.step % cfg.checkpoint_every == 0:
                 save()
+            if asked:
+                save()
+                bar.close()
+                raise Interrupted(stop.requested or signal.SIGTERM, progress.step, run_dir)
         rate = windows / max(time.perf_counter() - started, 1e-9)
         if eval_step != progress.step:
             run_eval()

@@ -30,7 +30,9 @@ from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
 from .metrics_log import MetricsLog
 from .resume import resumed_config
 from .runtime import (
+    Interrupted,
     RunLock,
+    StopSignals,
     atomic_write,
     episode_rng,
     model_generator,
@@ -145,7 +147,8 @@ def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger) -> Tr
     if logged is not None:
         loop.last_eval = {**logged, "step": progress.step}
     try:
-        loop.run()
+        with StopSignals() as loop.stop:  # SIGINT/SIGTERM: checkpoint at the next update
+            loop.run()
     finally:
         if own_logger:
             logger.close()
@@ -170,6 +173,7 @@ class _Loop:
         self.last_eval: dict[str, float] = {}
         self.solver_state: SolverState | None = None
         self.average: GraphIdentifier | None = None
+        self.stop: StopSignals | None = None
 
     def run(self) -> None:
         """Train from ``self.progress`` (and its warm start) to ``cfg.steps`` updates."""
@@ -267,6 +271,10 @@ class _Loop:
             self._evaluate()
         if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             self._checkpoint()
+        if self.stop is not None and self.stop.requested is not None:
+            self._checkpoint()
+            bar.close()
+            raise Interrupted(self.stop.requested, step, self.run_dir)
 
     def _checkpoint(self) -> None:
         self.log.sync()  # the rows the checkpoint covers are on disk before it is

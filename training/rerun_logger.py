@@ -11,10 +11,12 @@ import collections
 import functools
 import importlib.util
 import json
+import os
 import pathlib
 import shutil
 import socket
 import subprocess
+import sys
 import time
 import urllib.parse
 import warnings
@@ -354,6 +356,27 @@ def rerun_executable() -> str:
     return found
 
 
+_PDEATHSIG_EXEC = """
+import ctypes, os, signal, sys
+ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+if os.getppid() != int(sys.argv[1]):
+    sys.exit(0)  # the parent died before the line above
+os.execv(sys.argv[2], sys.argv[2:])
+"""
+
+
+def _dies_with_us(cmd: list[str]) -> list[str]:
+    """``cmd`` wrapped so that the kernel sends it SIGTERM when this process dies.
+
+    On Linux a tiny launcher sets ``PR_SET_PDEATHSIG`` and then execs ``cmd`` (same pid),
+    so a trainer killed by SIGKILL does not leave its viewer server holding the ports;
+    elsewhere ``cmd`` is returned unchanged (a clean exit still stops the server).
+    """
+    if not sys.platform.startswith("linux"):
+        return cmd
+    return [sys.executable, "-c", _PDEATHSIG_EXEC, str(os.getpid()), *cmd]
+
+
 def _start_loopback_server(
     grpc_port: int | None, timeout_s: float = 15.0
 ) -> tuple[subprocess.Popen[bytes], str, str]:
@@ -366,7 +389,9 @@ def _start_loopback_server(
     web_port = _free_port(9090)
     cmd = [rerun_executable(), "--serve-web", "--bind", "127.0.0.1"]
     cmd += ["--port", str(grpc_port), "--web-viewer-port", str(web_port)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _dies_with_us(cmd), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     deadline = time.monotonic() + timeout_s
     while not (_is_listening(grpc_url, 0.2) and _is_listening(f"http://127.0.0.1:{web_port}", 0.2)):

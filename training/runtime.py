@@ -5,11 +5,13 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import torch
@@ -20,6 +22,72 @@ LOCK_NAME = ".lock"
 """The lock file of a run directory (`RunLock`)."""
 RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl")
 """Files whose presence makes a directory a run directory (a new run never replaces them)."""
+
+
+class RunDirError(RuntimeError):
+    """A run directory that cannot be used: unwritable, a full disk, in use by a trainer."""
+
+
+class Interrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM at an update boundary, after checkpointing there.
+
+    Attributes:
+        signum: the signal received.
+        step: the updates done (the checkpoint's step).
+        run_dir: the run directory, to ``--resume``.
+    """
+
+    def __init__(self, signum: int, step: int, run_dir: Path) -> None:
+        self.signum, self.step, self.run_dir = signum, step, run_dir
+        name = signal.Signals(signum).name
+        super().__init__(
+            f"{name}: stopped after update {step}, checkpoint saved; "
+            f"continue with --resume {run_dir}"
+        )
+
+
+class SignalInterrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM ending a job at once (``signum`` says which)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def raise_interrupt(signum: int, frame: object) -> None:
+    """A signal handler that unwinds like Ctrl-C: files closed, child servers stopped."""
+    raise SignalInterrupt(signum)
+
+
+class StopSignals:
+    """While active, SIGINT and SIGTERM ask the training loop to stop at the next update.
+
+    The first signal only sets `requested`; the loop checkpoints at the end of the update
+    in progress and raises `Interrupted`. A second signal raises `SignalInterrupt` at
+    once (the last checkpoint stands). Outside the main thread it does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.requested: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.requested is not None:
+            raise SignalInterrupt(signum)
+        self.requested = signum
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
 
 
 def resolve_device(device: str) -> torch.device:
@@ -59,7 +127,7 @@ def prepare_run_dir(path: Path) -> Path:
     """Create the run directory and prove now, not after an hour, that it can be written.
 
     Raises:
-        RuntimeError: if the directory cannot be created or written, or the disk is full.
+        RunDirError: if the directory cannot be created or written, or the disk is full.
     """
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -68,10 +136,10 @@ def prepare_run_dir(path: Path) -> Path:
             probe.flush()
             os.fsync(probe.fileno())
     except OSError as exc:
-        raise RuntimeError(f"run directory {str(path)!r} is not writable: {exc}") from exc
+        raise RunDirError(f"run directory {str(path)!r} is not writable: {exc}") from exc
     free = shutil.disk_usage(path).free
     if free < MIN_FREE_BYTES:
-        raise RuntimeError(
+        raise RunDirError(
             f"run directory {str(path)!r} has only {free / 2**20:.1f} MiB free; "
             f"need at least {MIN_FREE_BYTES / 2**20:.0f} MiB"
         )
@@ -145,7 +213,7 @@ class RunLock:
             handle.seek(0)
             owner = handle.read().strip() or "unknown"
             handle.close()
-            raise RuntimeError(
+            raise RunDirError(
                 f"run directory {str(self.path.parent)!r} is in use by another trainer "
                 f"(pid {owner}); wait for it to end, or stop it, before using this directory"
             ) from None
