@@ -1,8 +1,17 @@
-"""Atomic, weights-only checkpoints of a GraphIdentifier (config + state_dict + extras)."""
+"""Atomic, weights-only, checksummed checkpoints of a GraphIdentifier (config, state, extras).
+
+Every file carries ``checksum``: SHA-256 of a canonical encoding of everything else in it
+(tensor dtypes, shapes and bytes; numbers; strings; containers), checked at load, so a
+flipped bit anywhere in the data is refused rather than loaded as a weight of 1e37. Files
+written before checksums existed load without one, but their model weights must be finite
+and below `MAX_ABS_WEIGHT`.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import math
 import os
 import tempfile
 from importlib import metadata
@@ -13,6 +22,51 @@ import torch
 
 FORMAT = "swarmgraph-checkpoint"
 FORMAT_VERSION = 1
+MAX_ABS_WEIGHT = 1e20
+"""A model weight beyond this (or not finite) marks a corrupt file: float32 distances of such
+features overflow anyway."""
+_RESERVED = {"format", "format_version", "package_version", "identifier_config", "model"}
+
+
+def _feed(h: Any, obj: Any) -> None:
+    """Hash ``obj`` canonically into ``h`` (dict keys sorted, types tagged)."""
+    if isinstance(obj, torch.Tensor):
+        t = obj.detach().cpu().contiguous()
+        h.update(f"T{t.dtype}{tuple(t.shape)}".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, dict):
+        h.update(f"D{len(obj)}".encode())
+        for key in sorted(obj, key=repr):
+            _feed(h, key)
+            _feed(h, obj[key])
+    elif isinstance(obj, list | tuple):
+        h.update(f"{type(obj).__name__[0]}{len(obj)}".encode())
+        for item in obj:
+            _feed(h, item)
+    elif obj is None or isinstance(obj, bool | int | float | str | bytes):
+        h.update(f"{type(obj).__name__}:{obj!r};".encode())
+    else:
+        raise TypeError(f"cannot checksum a {type(obj).__name__} in a checkpoint")
+
+
+def checksum(payload: dict[str, Any]) -> str:
+    """SHA-256 (hex) of every entry of ``payload`` but ``checksum`` itself."""
+    h = hashlib.sha256()
+    _feed(h, {k: v for k, v in payload.items() if k != "checksum"})
+    return h.hexdigest()
+
+
+def _check_weights(path: object, state: Any) -> None:
+    if not isinstance(state, dict):
+        raise ValueError(f"checkpoint {path}: the 'model' entry is not a state_dict")
+    for name, value in state.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point() and value.numel():
+            top = float(value.detach().abs().max())
+            if not (math.isfinite(top) and top <= MAX_ABS_WEIGHT):
+                raise ValueError(
+                    f"checkpoint {path} is corrupt: weight {name!r} reaches |w| = {top:.3g} "
+                    f"(> {MAX_ABS_WEIGHT:g} or not finite)"
+                )
 
 
 def _package_version() -> str:
@@ -24,7 +78,7 @@ def _package_version() -> str:
 
 def save_checkpoint(path: str | os.PathLike[str], model: torch.nn.Module, **extra: Any) -> Path:
     """Write ``{"format", "format_version", "package_version", "identifier_config", "model",
-    **extra}`` atomically (temp file in the same directory, fsync, ``os.replace``).
+    **extra, "checksum"}`` atomically (temp file in the same directory, fsync, ``os.replace``).
 
     Args:
         path: destination file.
@@ -36,8 +90,7 @@ def save_checkpoint(path: str | os.PathLike[str], model: torch.nn.Module, **extr
         The path written.
     """
     path = Path(path)
-    reserved = {"format", "format_version", "package_version", "identifier_config", "model"}
-    clash = reserved & set(extra)
+    clash = (_RESERVED | {"checksum"}) & set(extra)
     if clash:
         raise ValueError(f"extra keys {sorted(clash)} are reserved by the checkpoint format")
     config = model.config
@@ -49,6 +102,7 @@ def save_checkpoint(path: str | os.PathLike[str], model: torch.nn.Module, **extr
         "model": model.state_dict(),
         **extra,
     }
+    payload["checksum"] = checksum(payload)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -67,8 +121,8 @@ def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Load and validate a checkpoint written by :func:`save_checkpoint` (weights only).
 
     Raises:
-        ValueError: the file is not a swarmgraph checkpoint, has another format version, or is
-            truncated/corrupt.
+        ValueError: the file is not a swarmgraph checkpoint, has another format version, is
+            truncated/corrupt, fails its checksum, or holds non-finite or absurd weights.
     """
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
@@ -87,4 +141,15 @@ def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     for key in ("identifier_config", "model"):
         if key not in ckpt:
             raise ValueError(f"checkpoint {path} lacks the {key!r} entry")
+    if "checksum" in ckpt:
+        try:
+            actual = checksum(ckpt)
+        except TypeError as exc:
+            raise ValueError(f"checkpoint {path} is corrupt: {exc}") from exc
+        if actual != ckpt["checksum"]:
+            raise ValueError(
+                f"checkpoint {path} is corrupt: its checksum {str(ckpt['checksum'])[:12]}... "
+                f"does not match its contents ({actual[:12]}...); refusing to load it"
+            )
+    _check_weights(path, ckpt["model"])
     return ckpt

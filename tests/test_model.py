@@ -106,6 +106,7 @@ def test_checkpoint_without_calibration_field_loads_as_monotone(tmp_path) -> Non
     path = save_checkpoint(tmp_path / "old.pt", model)
     ckpt = torch.load(path, weights_only=False)
     del ckpt["identifier_config"]["calibration"]
+    del ckpt["checksum"]  # such files predate checksums too
     torch.save(ckpt, path)
     loaded = GraphIdentifier.from_checkpoint(path).double()
     assert loaded.config.calibration == "monotone" and loaded.pairwise is None
