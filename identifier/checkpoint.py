@@ -14,9 +14,10 @@ import hashlib
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import torch
 
@@ -103,18 +104,43 @@ def save_checkpoint(path: str | os.PathLike[str], model: torch.nn.Module, **extr
         **extra,
     }
     payload["checksum"] = checksum(payload)
+    write_atomically(path, lambda fh: torch.save(payload, fh))
+    return path
+
+
+def current_umask() -> int:
+    """The process umask (read from /proc on Linux; elsewhere set and restored at once)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_atomically(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
+    """Write a file so that a crash leaves either the old file or the new one, never half.
+
+    ``write`` receives a binary file object on a temp file in the same directory; it is
+    fsynced, given the permissions a plain ``open`` would (0666 less the umask, not the
+    temp file's 0600) and renamed over ``path``.
+    """
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            torch.save(payload, fh)
+            write(fh)
             fh.flush()
+            os.fchmod(fh.fileno(), 0o666 & ~current_umask())
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -90,3 +91,35 @@ def test_full_disk_fails_at_start_up(tmp_path: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(runtime.shutil, "disk_usage", lambda _: usage._replace(free=1024 * 1024))
     with pytest.raises(RuntimeError, match=r"has only 1\.0 MiB free"):
         runtime.prepare_run_dir(tmp_path / "run")
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o007])
+def test_output_files_respect_the_umask(tmp_path: Path, umask: int) -> None:
+    from test_run_dirs import tiny
+
+    from identifier.checkpoint import save_checkpoint
+    from training.config import EpisodeConfig, RecordConfig
+    from training.online import train_online
+    from training.record import record
+
+    old = os.umask(umask)
+    try:
+        save_checkpoint(tmp_path / "model.pt", GraphIdentifier())
+        runtime.atomic_write(tmp_path / "file.bin", lambda f: f.write(b"x"))
+        record(
+            RecordConfig(
+                source="gaussian",
+                n_episodes=2,
+                samples=20,
+                out=str(tmp_path / "ds"),
+                progress=False,
+                episodes=EpisodeConfig(n_robots=(4,)),
+            )
+        )
+        train_online(tiny(tmp_path, steps=2))
+    finally:
+        os.umask(old)
+    files = [p for p in tmp_path.rglob("*") if p.is_file() and not p.name.startswith(".")]
+    assert len(files) >= 7  # checkpoint, file, chunk, metadata, run config, metrics, checkpoint
+    modes = {str(p.relative_to(tmp_path)): oct(p.stat().st_mode & 0o777) for p in files}
+    assert set(modes.values()) == {oct(0o666 & ~umask)}, modes

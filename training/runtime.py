@@ -16,6 +16,8 @@ from typing import IO, Any
 import numpy as np
 import torch
 
+from identifier.checkpoint import write_atomically
+
 MIN_FREE_BYTES = 64 * 2**20
 """A run refuses to start with less free disk than this in its run directory."""
 LOCK_NAME = ".lock"
@@ -232,17 +234,7 @@ class RunLock:
 def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
     """Write a file so that a crash leaves either the old file or the new one, never half.
 
-    ``write`` receives a binary file object in the same directory; it is fsynced and
-    renamed over ``path``.
+    ``write`` receives a binary file object in the same directory; it is fsynced, given
+    the umask's permissions and renamed over ``path`` (`identifier.checkpoint.write_atomically`).
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomically(path, write)
