@@ -1,14 +1,17 @@
-"""`swarmgraph record --overwrite` deletes a dataset's own files and nothing else."""
+"""`record --overwrite` deletes a dataset's own files only; `open_dataset` checks every field."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 from training.config import EpisodeConfig, RecordConfig
-from training.dataset import METADATA_NAME, open_dataset
+from training.dataset import METADATA_NAME, ChunkInfo, open_dataset
+from training.dataset_files import CHUNK_FIELDS
 from training.record import record
 
 
@@ -88,3 +91,53 @@ def test_out_that_is_a_file_or_a_link_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="exists and is not a directory"):
         record(_cfg(link, overwrite=True))
     assert (target / "thesis.tex").exists()
+
+
+def _edit_meta(path: Path, edit: Callable[[dict], None]) -> None:
+    meta = json.loads((path / METADATA_NAME).read_text())
+    edit(meta)
+    (path / METADATA_NAME).write_text(json.dumps(meta))
+
+
+def _set_chunk(key: str, value: object) -> Callable[[dict], None]:
+    return lambda meta: meta["chunks"][0].__setitem__(key, value)
+
+
+@pytest.mark.parametrize(
+    ("edit", "pattern"),
+    [
+        (_set_chunk("file", "../outside.npz"), r"chunk file '\.\./outside\.npz' is not a chunk"),
+        (_set_chunk("file", "/etc/passwd"), r"chunk file '/etc/passwd' is not a chunk name"),
+        (_set_chunk("file", "sub/chunk-00000.npz"), "is not a chunk name"),
+        (lambda m: m["chunks"][0].pop("bytes"), r"exactly the fields .*got \['file', 'n_ro"),
+        (_set_chunk("n_windows", "3"), r"n_windows must be an int >= 1, got '3'"),
+        (_set_chunk("n_robots", True), r"n_robots must be an int >= 2, got True"),
+        (lambda m: m.__setitem__("chunks", {"a": 1}), r"chunks must be a list, got \{'a': 1\}"),
+        (lambda m: m["chunks"].append("chunk-9.npz"), "a chunks entry must have exactly"),
+        (lambda m: m.__setitem__("window_length", -1), "window_length must be an int >= 0"),
+        (lambda m: m.pop("state_dim"), "lacks the 'state_dim' field"),
+    ],
+)
+def test_dataset_metadata_is_checked_field_by_field(
+    tmp_path: Path, edit: Callable[[dict], None], pattern: str
+) -> None:
+    path = record(_cfg(tmp_path / "ds"))
+    outside = tmp_path / "outside.npz"
+    outside.write_bytes((path / "chunk-00000.npz").read_bytes())
+    _edit_meta(path, edit)
+    with pytest.raises(ValueError, match=pattern):
+        open_dataset(path)
+
+
+def test_a_chunk_that_is_a_symbolic_link_is_refused(tmp_path: Path) -> None:
+    path = record(_cfg(tmp_path / "ds"))
+    chunk = path / "chunk-00000.npz"
+    elsewhere = tmp_path / "elsewhere.npz"
+    chunk.rename(elsewhere)
+    chunk.symlink_to(elsewhere)
+    with pytest.raises(ValueError, match="is a symbolic link"):
+        open_dataset(path)
+
+
+def test_chunk_fields_match_the_chunk_info() -> None:
+    assert CHUNK_FIELDS == tuple(f.name for f in dataclasses.fields(ChunkInfo))

@@ -9,7 +9,6 @@ float32 for windows that share the robot count n. Every file is written atomical
 from __future__ import annotations
 
 import json
-import re
 import zipfile
 from collections import OrderedDict
 from collections.abc import Iterator
@@ -20,68 +19,30 @@ from typing import IO
 
 import numpy as np
 
+from .dataset_files import (
+    CHUNK_NAME,
+    FORMAT,
+    METADATA_NAME,
+    check_chunk_entry,
+    count,
+    remove_dataset,
+)
 from .runtime import atomic_write
 
-FORMAT = "swarmgraph-dataset"
+__all__ = [
+    "CHUNK_NAME",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "METADATA_NAME",
+    "BatchRef",
+    "ChunkInfo",
+    "Dataset",
+    "DatasetWriter",
+    "open_dataset",
+    "remove_dataset",
+]
+
 FORMAT_VERSION = 1
-METADATA_NAME = "metadata.json"
-CHUNK_NAME = re.compile(r"chunk-\d{5,}\.npz")
-"""Names of chunk files (``chunk-00000.npz``); a listed chunk must be named so."""
-_OWN_TEMP = re.compile(r"\.(chunk-\d{5,}\.npz|metadata\.json)\..+\.tmp")
-"""Temporary files `training.runtime.atomic_write` leaves behind a killed recording."""
-
-
-def _own_file(entry: Path) -> bool:
-    """Whether ``entry`` is a file a recording writes (metadata, chunk or its temp file)."""
-    name = entry.name
-    named = name == METADATA_NAME or CHUNK_NAME.fullmatch(name) or _OWN_TEMP.fullmatch(name)
-    return bool(named) and (entry.is_symlink() or entry.is_file())
-
-
-def remove_dataset(path: Path) -> list[Path]:
-    """Delete the dataset at ``path``: its metadata first, then its chunk and temp files.
-
-    Nothing else in the directory is touched (sub-directories and foreign files stay), and
-    a directory that is neither a swarmgraph dataset (by its ``metadata.json``) nor an
-    interrupted recording (chunk files only, no metadata) is refused.
-
-    Returns:
-        the files deleted.
-
-    Raises:
-        ValueError: if ``path`` does not hold a swarmgraph dataset.
-    """
-    meta_file = path / METADATA_NAME
-    entries = sorted(path.iterdir())
-    if meta_file.is_file() and not meta_file.is_symlink():
-        try:
-            meta = json.loads(meta_file.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(
-                f"refusing to overwrite {str(path)!r}: its {METADATA_NAME} is not readable "
-                f"JSON ({exc}), so it may not be a swarmgraph dataset; delete it yourself"
-            ) from exc
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-            raise ValueError(
-                f"refusing to overwrite {str(path)!r}: its {METADATA_NAME} is not a {FORMAT} "
-                f"file (format = {got!r}); only a swarmgraph dataset is ever deleted"
-            )
-    elif not entries or not all(_own_file(e) for e in entries):
-        foreign = [e.name for e in entries if not _own_file(e)][:5]
-        raise ValueError(
-            f"refusing to overwrite {str(path)!r}: it is not a swarmgraph dataset (no "
-            f"{METADATA_NAME}) and holds other files ({', '.join(foreign)}); "
-            "choose another --out or delete it yourself"
-        )
-    # Invalidate first, so a crash while deleting never leaves a dataset listing gone chunks.
-    removed = [meta_file] if meta_file.is_file() else []
-    meta_file.unlink(missing_ok=True)
-    for entry in entries:
-        if entry.name != METADATA_NAME and _own_file(entry):
-            entry.unlink()
-            removed.append(entry)
-    return removed
 
 
 def package_version() -> str:
@@ -334,13 +295,11 @@ def open_dataset(path: str | Path, *, cache_bytes: int = 2**30) -> Dataset:
     for key in ("chunks", "window_length", "state_dim"):
         if key not in meta:
             raise ValueError(f"{str(meta_file)!r} lacks the {key!r} field")
+    for key in ("window_length", "state_dim"):
+        if not count(meta[key], 0):
+            raise ValueError(f"{str(meta_file)!r}: {key} must be an int >= 0, got {meta[key]!r}")
+    if not isinstance(meta["chunks"], list):
+        raise ValueError(f"{str(meta_file)!r}: chunks must be a list, got {meta['chunks']!r}")
     for chunk in meta["chunks"]:
-        file = path / chunk["file"]
-        if not file.is_file():
-            raise ValueError(f"dataset {str(path)!r}: listed chunk {chunk['file']!r} is missing")
-        if file.stat().st_size != chunk["bytes"]:
-            raise ValueError(
-                f"dataset chunk {str(file)!r} is truncated or altered: "
-                f"{file.stat().st_size} bytes, metadata lists {chunk['bytes']}"
-            )
+        check_chunk_entry(path, meta_file, chunk)
     return Dataset(path, meta, cache_bytes=cache_bytes)
