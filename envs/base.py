@@ -29,10 +29,10 @@ from pettingzoo import ParallelEnv
 from typing_extensions import override
 
 from envs import kernels_actions
-from envs.config import SwarmConfig
+from envs.config import SwarmConfig, check_fits, integer
 from envs.faults import LinkFaults, check_drop_prob
 from envs.geometry import Geometry, edges_to_dense, pos_diff
-from envs.io import build_spaces, check_accel, observations, parse_actions
+from envs.io import build_spaces, check_accel, check_step, observations, parse_actions
 from envs.neighbors import Pairs, spawn_separated
 from envs.physics import World
 from envs.rendering import draw_frame
@@ -76,10 +76,9 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
     def __init__(
         self, n_robots: int, *, max_cycles: int, render_mode: str | None, config: SwarmConfig
     ) -> None:
-        if isinstance(n_robots, bool) or not isinstance(n_robots, int) or n_robots < 2:
-            raise ValueError(f"n_robots must be an int >= 2, got {n_robots!r}")
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, int) or max_cycles < 1:
-            raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
+        n_robots = integer("n_robots", n_robots, 2)  # numpy ints too; bools and floats refused
+        max_cycles = integer("max_cycles", max_cycles, 1)
+        check_fits(n_robots, config)  # a team that can never spawn fails here, not in reset()
         if render_mode not in (None, "rgb_array", "human"):
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
@@ -255,6 +254,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32]):
         world = self._world
         if world is None:
             raise RuntimeError("call reset() before step()")
+        check_step(actions, self.agents, self._cycles)  # a dict, and an episode still running
         forces = world.robot_forces() if self._config.process_noise_std == 0 else None
         if forces is not None and self._from_packed(actions):
             # actions_from_array's rows, no noise: clip and scale into the force buffer in one

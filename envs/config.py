@@ -1,18 +1,37 @@
 """Frozen configuration dataclasses for the swarm environments.
 
-Every field carries its unit in its docstring. Validation happens in ``__post_init__`` (it never
-mutates the instance) and raises ``ValueError`` naming the field and the value received, so a
-bad override or a bad ``reset(options=...)`` value fails loudly.
+Every field carries its unit in its docstring. Validation happens in ``__post_init__`` and
+raises ``ValueError`` naming the field and the value received, so a bad override or a bad
+``reset(options=...)`` value fails loudly.
+
+One rule for numbers at every public entry of :mod:`envs` (:func:`real` and :func:`integer`):
+a float field takes any real number, Python or numpy (``np.float32(0.04)``, ``1``), and
+stores it as a Python ``float``; an int field takes any integral number (``np.int64(8)``)
+and stores an ``int``. Bools, complex numbers, strings and arrays are refused, as is a float
+where an int is needed (``2.0``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-__all__ = ["FlockingConfig", "FormationConfig", "SwarmConfig", "make_config"]
+import numpy as np
+
+__all__ = [
+    "FlockingConfig",
+    "FormationConfig",
+    "SwarmConfig",
+    "check_fits",
+    "integer",
+    "is_integer",
+    "is_real",
+    "make_config",
+    "real",
+]
 
 _C = TypeVar("_C", bound="SwarmConfig")
 
@@ -22,8 +41,45 @@ def _check(condition: bool, name: str, value: object, requirement: str) -> None:
         raise ValueError(f"{name} must be {requirement}, got {value!r}")
 
 
+def is_real(value: object) -> bool:
+    """A real number: Python or numpy, int or float; not a bool, complex, string or array."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def is_integer(value: object) -> bool:
+    """An integral number: Python or numpy int; not a bool, float, string or array."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def real(name: str, value: object) -> float:
+    """``value`` as a Python float; ValueError naming ``name`` unless :func:`is_real`."""
+    _check(is_real(value), name, value, "a real number (not a bool, complex or string)")
+    return float(value)  # type: ignore[arg-type]
+
+
+def integer(name: str, value: object, low: int | None = None) -> int:
+    """``value`` as a Python int (>= ``low``); ValueError naming ``name`` otherwise."""
+    ok = is_integer(value) and (low is None or value >= low)  # type: ignore[operator]
+    _check(ok, name, value, "an int" if low is None else f"an int >= {low}")
+    return int(value)  # type: ignore[call-overload]
+
+
 def _finite(value: float) -> bool:
-    return isinstance(value, int | float) and math.isfinite(value)
+    return is_real(value) and math.isfinite(value)
+
+
+def _normalise_numbers(cfg: object) -> None:
+    """Store every float and int field of ``cfg`` as a Python number, refusing non-numbers."""
+    for f in dataclasses.fields(cfg):  # type: ignore[arg-type]
+        value = getattr(cfg, f.name)
+        if f.type == "float":
+            object.__setattr__(cfg, f.name, real(f.name, value))
+        elif f.type == "int":
+            object.__setattr__(cfg, f.name, integer(f.name, value))
+        elif f.type == "tuple[float, float]":
+            ok = isinstance(value, tuple | list) and len(value) == 2 and all(map(is_real, value))
+            _check(ok, f.name, value, "a pair of real numbers")
+            object.__setattr__(cfg, f.name, (float(value[0]), float(value[1])))
 
 
 @dataclass(frozen=True)
@@ -61,6 +117,7 @@ class SwarmConfig:
 
     def __post_init__(self) -> None:
         """Validate every field; raises ValueError naming the field and value."""
+        _normalise_numbers(self)
         _check(_finite(self.dt) and self.dt > 0, "dt", self.dt, "a finite float > 0")
         _check(
             isinstance(self.substeps, int) and self.substeps >= 1,
@@ -218,3 +275,32 @@ def make_config(cls: type[_C], overrides: dict[str, Any]) -> _C:
     if unknown:
         raise TypeError(f"unknown {cls.__name__} field(s): {', '.join(unknown)}")
     return cls(**overrides)
+
+
+SPAWN_GAP = 2.2
+"""Robots spawn at least this many robot radii apart (centre to centre)."""
+JAMMING_COVERAGE = 0.547
+"""The fraction of a plane that random non-overlapping placement of disks can cover at most
+(random sequential adsorption jams there; Feder 1980): a denser spawn cannot be drawn."""
+
+
+def spawn_coverage(n_robots: int, side: float, min_dist: float) -> float:
+    """Fraction of a ``side``-wide square (grown by ``min_dist``: centres reach its edges)
+    that ``n_robots`` disks of diameter ``min_dist`` cover."""
+    return n_robots * math.pi * (min_dist / 2) ** 2 / (side + min_dist) ** 2
+
+
+def check_fits(n_robots: int, cfg: SwarmConfig) -> None:
+    """Refuse a team that cannot spawn even in the largest square the arena allows.
+
+    Raises:
+        ValueError: naming ``n_robots`` and the most robots that could fit.
+    """
+    side, gap = cfg.arena_size - 2 * cfg.robot_radius, SPAWN_GAP * cfg.robot_radius
+    if spawn_coverage(n_robots, side, gap) > JAMMING_COVERAGE:
+        most = int(JAMMING_COVERAGE / spawn_coverage(1, side, gap))
+        raise ValueError(
+            f"n_robots must fit the arena, got {n_robots}: at most about {most} robots of "
+            f"radius {cfg.robot_radius} m can spawn {gap:.3g} m apart in an arena of "
+            f"{cfg.arena_size} m (raise arena_size or lower robot_radius)"
+        )

@@ -13,7 +13,15 @@ from envs import kernels_actions, kernels_observations
 from envs.config import SwarmConfig
 from envs.geometry import Geometry
 
-__all__ = ["SLOT", "Spaces", "build_spaces", "check_accel", "observations", "parse_actions"]
+__all__ = [
+    "SLOT",
+    "Spaces",
+    "build_spaces",
+    "check_accel",
+    "check_step",
+    "observations",
+    "parse_actions",
+]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -63,21 +71,64 @@ def parse_actions(
     accel = None
     if list(actions) == agents:  # fast path: one conversion for all robots
         try:
-            accel = np.array(list(actions.values()), dtype=np.float64)
+            accel = np.array(list(actions.values()))
         except (ValueError, TypeError):
             accel = None
-    if accel is None or accel.shape != (n, 2):
+        if accel is not None and accel.dtype.kind in _REAL_KINDS and accel.shape == (n, 2):
+            accel = accel.astype(np.float64)
+        else:
+            accel = None  # the loop below names the offending agent
+    if accel is None:
         accel = np.zeros((n, 2))
         for agent, action in actions.items():
             if agent not in index:
                 raise ValueError(
                     f"unknown agent {agent!r} in actions; agents are robot_0 … robot_{n - 1}"
                 )
-            arr = np.asarray(action, dtype=np.float64)
-            if arr.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
-            accel[index[agent]] = arr
+            accel[index[agent]] = _action(agent, action)
     return check_accel(accel, agents, max_accel)
+
+
+_REAL_KINDS = "iuf"
+"""numpy dtype kinds an action may have: ints and floats (not bool, complex, str, object)."""
+
+
+def _action(agent: str, action: Any) -> F64:
+    """One agent's action as a (2,) float64, refusing non-real values rather than casting."""
+    try:
+        arr = np.asarray(action)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"action of {agent} must be a (2,) real array, got {action!r}") from exc
+    if arr.dtype.kind not in _REAL_KINDS:
+        raise ValueError(
+            f"action of {agent} must hold real numbers (int or float), got {action!r} "
+            f"(dtype {arr.dtype})"
+        )
+    if arr.shape != (2,):
+        raise ValueError(f"action of {agent} must have shape (2,), got shape {arr.shape}")
+    return arr.astype(np.float64)
+
+
+def check_step(actions: object, agents: Sequence[str], cycles: int) -> None:
+    """Refuse a ``step`` that cannot be meant: actions that are not a dict, or no live agent.
+
+    Raises:
+        TypeError: ``actions`` is not a mapping (an (n, 2) array needs
+            ``env.actions_from_array`` first).
+        RuntimeError: the episode is over (every agent was truncated); call ``reset()``.
+    """
+    if not isinstance(actions, Mapping):
+        shape = f" of shape {np.shape(actions)}" if hasattr(actions, "shape") else ""
+        raise TypeError(
+            "actions must be a dict {agent: (2,) acceleration}, got "
+            f"{type(actions).__name__}{shape}; turn an (n, 2) array into one with "
+            "env.actions_from_array(accel)"
+        )
+    if not agents:
+        raise RuntimeError(
+            f"step() called after the episode ended (every agent was truncated at step "
+            f"{cycles}); call reset() to start a new episode"
+        )
 
 
 def check_accel(accel: F64, agents: Sequence[str], max_accel: float) -> F64:

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from envs import kernels
+from envs.config import JAMMING_COVERAGE, spawn_coverage
 
 __all__ = [
     "Pairs",
@@ -191,6 +192,12 @@ def spawn_separated(
     Returns:
         (n, 2) float64 positions, m.
     """
+    if spawn_coverage(n, side, min_dist) > JAMMING_COVERAGE:  # refuse now, not after 200 rounds
+        raise ValueError(
+            f"cannot place {n} robots {min_dist:.3g} m apart in a {side:.3g} m square: they would "
+            f"cover {spawn_coverage(n, side, min_dist):.3g} of it, more than random placement "
+            f"ever reaches ({JAMMING_COVERAGE}); raise spawn_size or lower n_robots"
+        )
     pos = rng.uniform(-side / 2, side / 2, size=(n, 2))
     for _ in range(max_rounds):
         clash = np.zeros(n, dtype=bool)
@@ -198,4 +205,4 @@ def spawn_separated(
         if not clash.any():
             return pos
         pos[clash] = rng.uniform(-side / 2, side / 2, size=(int(clash.sum()), 2))
-    raise ValueError(f"cannot place {n} robots {min_dist} m apart in a {side} m square")
+    raise ValueError(f"cannot place {n} robots {min_dist:.3g} m apart in a {side:.3g} m square")
