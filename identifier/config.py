@@ -1,9 +1,54 @@
-"""Frozen configuration of the identifier (encoder + solver), with the paper's presets."""
+"""Frozen configuration of the identifier (encoder + solver), with the paper's presets.
+
+Every field is checked at construction (`IdentifierConfig.__post_init__`), so a bad value,
+layer sizes that do not chain, or a combination where a field does nothing fails there,
+naming the field and the value, instead of in a torch shape error at the first forward.
+Numbers follow the one rule of the project: Python or numpy ints and floats are accepted
+(and stored as Python numbers); bools, complex numbers and strings are refused.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import numbers
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
+
+
+def _fail(name: str, value: object, rule: str) -> None:
+    raise ValueError(f"{name} must be {rule}, got {value!r}")
+
+
+def _numpy_bool(value: object) -> bool:
+    return type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_")
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _is_real(value: object) -> bool:
+    """A Python or numpy int or float; numpy bools are not numbers.Real, Python bools are."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _int(name: str, value: Any, low: int) -> int:
+    if not (_is_int(value) and value >= low):
+        _fail(name, value, f"an int >= {low}")
+    return int(value)
+
+
+def _layers(name: str, value: Any) -> tuple[int, ...]:
+    ok = isinstance(value, tuple | list) and len(value) >= 2
+    if not (ok and all(_is_int(v) and v >= 1 for v in value)):
+        _fail(name, value, "a tuple of at least 2 layer sizes, each an int >= 1")
+    return tuple(int(v) for v in value)
+
+
+def _choice(name: str, value: Any, options: tuple[object, ...]) -> None:
+    if not any(value is o or (type(value) is type(o) and value == o) for o in options):
+        _fail(name, value, " or ".join(repr(o) for o in options))
 
 
 @dataclass(frozen=True)
@@ -74,6 +119,98 @@ class IdentifierConfig:
     """Run the no-grad solver iterations as torch.compile'd fused blocks (True; fast at large n,
     the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
     solver only, built once on first use; the kNN solver then runs its eager loop)."""
+
+    def __post_init__(self) -> None:
+        """Check every field and the combinations; store numbers as Python numbers.
+
+        Raises:
+            ValueError: naming the first field (or pair of fields) that cannot work.
+        """
+        put = object.__setattr__
+        for name in ("pre_out_tanh", "residual", "center", "attention", "standardize", "precision"):
+            value = getattr(self, name)
+            if _numpy_bool(value):  # numpy's bool: the same choice
+                value = bool(value)
+            _choice(name, value, (True, False))
+            put(self, name, value)
+        pre = _layers("pre_layers", self.pre_layers)
+        put(self, "pre_layers", pre)
+        if self.post_layers is not None:
+            post = _layers("post_layers", self.post_layers)
+            if post[0] != pre[-1]:
+                _fail("post_layers", post, f"a tuple starting at pre_layers[-1] = {pre[-1]}")
+            if self.residual and post[-1] != post[0]:
+                _fail("post_layers", post, f"a tuple ending at its input size {post[0]} (residual)")
+            put(self, "post_layers", post)
+        heads = _layers("head_layers", self.head_layers)
+        if heads[0] != 1 or heads[-1] != 1:
+            _fail("head_layers", heads, "a tuple from 1 input to 1 output (log mean Y -> g)")
+        put(self, "head_layers", heads)
+        _choice("head_out", self.head_out, ("sigmoid", "tanh"))
+        _choice("calibration", self.calibration, ("monotone", "pairwise"))
+        _choice("solver_compiled", self.solver_compiled, (False, True, "cpp"))
+        self._check_numbers(put)
+        self._check_combinations()
+
+    def _check_numbers(self, put: Any) -> None:
+        for name, low in (("head_scale", 0.0), ("precision_null_threshold", 0.0)):
+            value = getattr(self, name)
+            if not (_is_real(value) and math.isfinite(value) and value > low):
+                _fail(name, value, f"a finite float > {low:g}")
+            put(self, name, float(value))
+        p = self.distance_power
+        if p is not None:
+            if not (_is_real(p) and math.isfinite(p) and p > 1):
+                _fail("distance_power", p, "a finite float > 1, or None")
+            put(self, "distance_power", float(p))
+        tol = self.solver_tol
+        if not (_is_real(tol) and math.isfinite(tol) and tol >= 0):
+            _fail("solver_tol", tol, "a finite float >= 0")
+        put(self, "solver_tol", float(tol))
+        put(
+            self,
+            "calibration_components",
+            _int("calibration_components", self.calibration_components, 0),
+        )
+        put(self, "solver_iterations", _int("solver_iterations", self.solver_iterations, 1))
+        for name in ("grad_iterations", "solver_knn"):
+            if getattr(self, name) is not None:
+                put(self, name, _int(name, getattr(self, name), 1))
+
+    def _check_combinations(self) -> None:
+        """Refuse a field set where it does nothing (it would silently be ignored)."""
+        default = {f.name: f.default for f in dataclasses.fields(self)}
+        if self.calibration == "pairwise" and (
+            self.calibration_components != default["calibration_components"]
+        ):
+            _fail(
+                "calibration_components",
+                self.calibration_components,
+                f"left at {default['calibration_components']} with calibration='pairwise' "
+                "(only the monotone calibration uses it)",
+            )
+        if not self.precision and (
+            self.precision_null_threshold != default["precision_null_threshold"]
+        ):
+            _fail(
+                "precision_null_threshold",
+                self.precision_null_threshold,
+                f"left at {default['precision_null_threshold']} with precision=False "
+                "(only the precision block uses it)",
+            )
+        grad = self.grad_iterations
+        if grad is not None and grad > self.solver_iterations:
+            _fail(
+                "grad_iterations",
+                grad,
+                f"<= solver_iterations = {self.solver_iterations} (None differentiates all)",
+            )
+        if self.solver_knn is not None and self.solver_compiled == "cpp":
+            _fail(
+                "solver_compiled",
+                "cpp",
+                "False or True with solver_knn (cpp runs the full solver only)",
+            )
 
     @property
     def state_dim(self) -> int:

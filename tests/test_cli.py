@@ -66,6 +66,21 @@ def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
     raise AssertionError(f"no test value for {kind!r}")
 
 
+PREREQUISITES = {
+    # IdentifierConfig refuses a field set where it does nothing: give its prerequisite too.
+    "identifier.precision_null_threshold": ["--identifier.precision"],
+    "identifier.calibration_components": ["--identifier.calibration", "monotone"],
+}
+
+
+VALUES = {
+    # Layer sizes must chain (IdentifierConfig checks them): values that do, unlike 3, 4, 5.
+    "identifier.pre_layers": (["2", "8", "2"], (2, 8, 2)),
+    "identifier.post_layers": (["2", "8", "2"], (2, 8, 2)),
+    "identifier.head_layers": (["1", "4", "1"], (1, 4, 1)),
+}
+
+
 def _cases() -> Iterator[tuple[str, str, Any, Any]]:
     for name, cls in SUBCOMMANDS.items():
         for path, kind, default in _leaves(cls):
@@ -74,7 +89,7 @@ def _cases() -> Iterator[tuple[str, str, Any, Any]]:
 
 @pytest.mark.parametrize(("command", "path", "kind", "default"), list(_cases()))
 def test_every_field_parses(command: str, path: str, kind: Any, default: Any) -> None:
-    tokens, expected = _other_value(kind, default)
+    tokens, expected = VALUES.get(path) or _other_value(kind, default)
     flag = "--" + path.replace("_", "-")
     if kind is bool:
         head, _, last = flag.rpartition(".")
@@ -83,7 +98,7 @@ def test_every_field_parses(command: str, path: str, kind: Any, default: Any) ->
             if expected
             else (f"{head}.no-{last}" if head else "--no-" + flag.removeprefix("--"))
         )
-    cfg = parse([command, flag, *tokens])
+    cfg = parse([command, *PREREQUISITES.get(path, []), flag, *tokens])
     value: Any = cfg
     for part in path.split("."):
         value = getattr(value, part)
