@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import torch
 
 from identifier.edges import as_batched, edge_vector
@@ -13,6 +16,16 @@ def _pairs(adj_hat: torch.Tensor, adj: torch.Tensor) -> tuple[torch.Tensor, torc
     if a.shape != b.shape:
         raise ValueError(f"adj_hat {tuple(a.shape)} and adj {tuple(b.shape)} differ")
     return edge_vector(a), edge_vector(b), squeeze
+
+
+def _threshold(name: str, value: object) -> float:
+    """A finite real threshold (Python, numpy or a 0-d real tensor); ValueError otherwise."""
+    if isinstance(value, torch.Tensor) and value.dim() == 0 and not value.is_complex():
+        value = value.item() if value.dtype != torch.bool else value
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not (ok and math.isfinite(value)):  # type: ignore[arg-type]
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
 
 
 def _out(x: torch.Tensor, squeeze: bool) -> torch.Tensor:
@@ -49,14 +62,16 @@ def f1(
 ) -> torch.Tensor:
     """Edge F1 over pairs i < j: predicted edge ``ŵ > threshold``, true edge
     ``w > true_threshold`` (default: the same threshold). Both graphs empty gives 1."""
+    threshold = _threshold("threshold", threshold)
+    t_true = threshold if true_threshold is None else _threshold("true_threshold", true_threshold)
     w_hat, w, squeeze = _pairs(adj_hat, adj)
-    t_true = threshold if true_threshold is None else true_threshold
     return _out(_f1(w_hat > threshold, w > t_true), squeeze)
 
 
 def f1_at_k(adj_hat: torch.Tensor, adj: torch.Tensor, true_threshold: float = 0.0) -> torch.Tensor:
     """F1@|E|: predict the |E| highest-scoring pairs, |E| = number of true edges
     (``w > true_threshold``); ties at the cut are broken by pair order (stable sort)."""
+    true_threshold = _threshold("true_threshold", true_threshold)
     w_hat, w, squeeze = _pairs(adj_hat, adj)
     true = w > true_threshold
     k = true.sum(-1)  # (B,)
@@ -84,6 +99,7 @@ def _tie_ranks(x: torch.Tensor) -> torch.Tensor:
 def auroc(adj_hat: torch.Tensor, adj: torch.Tensor, true_threshold: float = 0.0) -> torch.Tensor:
     """Area under the ROC curve of scores ŵ for edges ``w > true_threshold`` over pairs i < j
     (Mann–Whitney with average ranks, so ties count ½). NaN if a class is empty."""
+    true_threshold = _threshold("true_threshold", true_threshold)
     w_hat, w, squeeze = _pairs(adj_hat, adj)
     true = w > true_threshold
     ranks = _tie_ranks(w_hat.double())
@@ -96,6 +112,7 @@ def auroc(adj_hat: torch.Tensor, adj: torch.Tensor, true_threshold: float = 0.0)
 def auprc(adj_hat: torch.Tensor, adj: torch.Tensor, true_threshold: float = 0.0) -> torch.Tensor:
     """Average precision ``Σ_k (R_k − R_{k−1}) P_k`` over distinct score thresholds (tied scores
     enter together, as scikit-learn's average_precision_score). NaN if there is no true edge."""
+    true_threshold = _threshold("true_threshold", true_threshold)
     w_hat, w, squeeze = _pairs(adj_hat, adj)
     true = (w > true_threshold).double()
     s, order = torch.sort(w_hat.double(), dim=-1, descending=True, stable=True)

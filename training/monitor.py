@@ -21,6 +21,8 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
+from envs.config import is_integer, is_real
+
 __all__ = [
     "Alarms",
     "Identify",
@@ -180,17 +182,17 @@ class LinkMonitor:
         baseline: Literal["link", "population"] = "population",
     ) -> None:
         self.links = nominal_links(nominal_adj)
-        if not (isinstance(collapse_ratio, int | float) and 0.0 < collapse_ratio < 1.0):
+        if not (is_real(collapse_ratio) and 0.0 < collapse_ratio < 1.0):  # type: ignore[operator]
             raise ValueError(f"collapse_ratio must be in (0, 1), got {collapse_ratio!r}")
         for name, value in (("confirm_windows", confirm_windows), ("baseline_windows",
                                                                     baseline_windows)):  # fmt: skip
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {value!r}")
         if baseline not in ("link", "population"):
             raise ValueError(f"baseline must be 'link' or 'population', got {baseline!r}")
         self.n = int(np.shape(nominal_adj)[0])
         self.identify, self.collapse_ratio = identify, float(collapse_ratio)
-        self.confirm_windows, self.baseline_windows = confirm_windows, baseline_windows
+        self.confirm_windows, self.baseline_windows = int(confirm_windows), int(baseline_windows)
         self.baseline_kind = baseline
         e = self.links.shape[0]
         self.baseline: F64 | None = None
@@ -205,14 +207,41 @@ class LinkMonitor:
         return tuple((int(i), int(j)) for i, j in self.links[mask])
 
     def update(self, window_states: F64) -> Alarms:
-        """Identify one (n, d, s) window and update the alarms."""
-        adj = np.asarray(self.identify(window_states), dtype=np.float64)
-        if adj.shape != (self.n, self.n):
-            raise ValueError(f"identify must return ({self.n}, {self.n}), got shape {adj.shape}")
+        """Identify one (n, d, s) window and update the alarms.
+
+        A link whose identified weight is not finite counts as collapsed (it cannot be
+        vouched for), with a RuntimeWarning naming it; during the baseline windows it is an
+        error, since no baseline can be learned from it.
+
+        Raises:
+            ValueError: ``identify`` returned another shape or a non-real array.
+            FloatingPointError: a non-finite weight while calibrating the baseline.
+        """
+        raw = np.asarray(self.identify(window_states))
+        if raw.shape != (self.n, self.n) or raw.dtype.kind not in "iuf":
+            raise ValueError(
+                f"identify must return a real ({self.n}, {self.n}) array, got shape "
+                f"{raw.shape} dtype {raw.dtype}"
+            )
+        adj = raw.astype(np.float64)
         i, j = self.links.T
         w = 0.5 * (adj[i, j] + adj[j, i])
         self.window += 1
         none: tuple[Pair, ...] = ()
+        broken = ~np.isfinite(w)
+        if broken.any():
+            where = self._pairs(broken)
+            if self.baseline is None:
+                raise FloatingPointError(
+                    f"identify returned non-finite weights for links {list(where[:5])} in "
+                    f"baseline window {self.window}; no baseline can be learned from them"
+                )
+            warnings.warn(
+                f"identify returned non-finite weights for links {list(where[:5])} in window "
+                f"{self.window}; they count as collapsed",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         if self.baseline is None:
             self._history.append(w)
             if len(self._history) == self.baseline_windows:
@@ -221,7 +250,7 @@ class LinkMonitor:
                 self.baseline = np.broadcast_to(np.maximum(med, 1e-12), w.shape).copy()
             return Alarms(self.window, none, none, none, w, np.full_like(w, np.nan), True)
         ratio = w / self.baseline
-        low = ratio < self.collapse_ratio
+        low = (ratio < self.collapse_ratio) | broken
         self._low = np.where(low, self._low + 1, 0)
         self._high = np.where(low, 0, self._high + 1)
         raised = ~self.active & (self._low >= self.confirm_windows)
