@@ -43,6 +43,7 @@ from .runtime import (
     prepare_run_dir,
 )
 from .step import train_step
+from .validation import check_offline, check_offline_data
 
 
 @dataclass
@@ -65,16 +66,6 @@ def parameter_digest(model: torch.nn.Module) -> str:
         h.update(name.encode())
         h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
     return h.hexdigest()
-
-
-def _check(cfg: OfflineConfig) -> None:
-    if not cfg.datasets:
-        raise ValueError("datasets must name at least one dataset directory, got ()")
-    for name in ("steps", "batch_size", "heldout_max_windows"):
-        if getattr(cfg, name) < 1:
-            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)!r}")
-    if not 0.0 <= cfg.heldout_fraction < 1.0:
-        raise ValueError(f"heldout_fraction must be in [0, 1), got {cfg.heldout_fraction!r}")
 
 
 def heldout_split(cfg: OfflineConfig, data: list[Dataset]) -> list[dict[int, set[int]]]:
@@ -177,9 +168,10 @@ def _train_locked(
         run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name, say=world.is_main)
         if fresh is not None:
             cfg = dataclasses.replace(cfg, name=fresh)
-    _check(cfg)
+    check_offline(cfg)
     cache = int(cfg.cache_mb * 2**20)
     data = [open_dataset(p, cache_bytes=cache) for p in cfg.datasets]
+    check_offline_data(cfg, data)
     split = heldout_split(cfg, data)
     ddp.barrier(world)  # every process chose the run directory before rank 0 writes to it
     if world.is_main:

@@ -14,6 +14,7 @@ Windows stream to chunk files as they are generated (docs/datasets.md).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,11 +22,13 @@ import numpy as np
 from tqdm import tqdm
 
 import envs
+from envs.config import is_integer, is_real
 
 from .config import RecordConfig, to_dict
 from .dataset import DatasetWriter, open_dataset, remove_dataset
 from .heldout import collect_windows, draw_episode
 from .runtime import episode_rng
+from .validation import check_episodes
 
 
 def _check(cfg: RecordConfig) -> None:
@@ -38,14 +41,22 @@ def _check(cfg: RecordConfig) -> None:
         "episodes.max_cycles": cfg.episodes.max_cycles,
     }
     for name, value in positive.items():
-        if value < 1:
-            raise ValueError(f"{name} must be >= 1, got {value!r}")
-    if not cfg.max_chunk_mb > 0:
-        raise ValueError(f"max_chunk_mb must be > 0, got {cfg.max_chunk_mb!r}")
-    if not np.isfinite(cfg.sigma) or cfg.sigma < 0:
+        if not is_integer(value) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    if not (is_real(cfg.max_chunk_mb) and 0 < cfg.max_chunk_mb < math.inf):
+        raise ValueError(f"max_chunk_mb must be a finite float > 0, got {cfg.max_chunk_mb!r}")
+    if not (is_real(cfg.sigma) and np.isfinite(cfg.sigma) and cfg.sigma >= 0):
         raise ValueError(f"sigma must be a finite float >= 0, got {cfg.sigma!r}")
-    if min(cfg.episodes.n_robots, default=0) < 2:
-        raise ValueError(f"episodes.n_robots must all be >= 2, got {cfg.episodes.n_robots!r}")
+    if not is_integer(cfg.seed) or cfg.seed < 0:
+        raise ValueError(f"seed must be an int >= 0, got {cfg.seed!r}")
+    if cfg.source not in ("flocking", "formation", "gaussian"):
+        raise ValueError(
+            f"source must be 'flocking', 'formation' or 'gaussian', got {cfg.source!r}"
+        )
+    if cfg.target not in ("mean", "last"):
+        raise ValueError(f"target must be 'mean' or 'last', got {cfg.target!r}")
+    gaussian = cfg.source == "gaussian"
+    check_episodes("formation" if gaussian else cfg.source, cfg.episodes, spawns=not gaussian)
     if cfg.source != "gaussian" and cfg.window > cfg.episodes.max_cycles:
         raise ValueError(
             f"window ({cfg.window}) must not exceed episodes.max_cycles ({cfg.episodes.max_cycles})"

@@ -35,7 +35,7 @@ from training.blueprint import (
     make_blueprint,
 )
 
-__all__ = ["VALID_SPECS", "NullLogger", "RerunLogger", "make_blueprint"]
+__all__ = ["VALID_SPECS", "NullLogger", "RerunLogger", "check_spec", "make_blueprint"]
 
 VALID_SPECS = ("save", "save:PATH", "serve", "serve:GRPC_PORT", "connect:URL", "none")
 
@@ -123,17 +123,9 @@ class RerunLogger:
         Raises:
             ValueError: If ``spec`` is not one of :data:`VALID_SPECS`.
         """
-        kind, _, arg = spec.partition(":")
-        if kind == "none" and not arg:
+        kind, arg = check_spec(spec)
+        if kind == "none":
             return NullLogger(**kw)
-        if (
-            kind not in ("save", "serve", "connect")
-            or (kind == "connect" and not arg)
-            or (kind == "serve" and arg and not arg.isdigit())
-        ):
-            raise ValueError(
-                f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}"
-            )
         blueprint = make_blueprint()
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
         server = path = viewer_url = None
@@ -305,6 +297,19 @@ class NullLogger(RerunLogger):
 
     def close(self) -> None:
         """Nothing to close."""
+
+
+def check_spec(spec: object) -> tuple[str, str]:
+    """Split a sink spec into (kind, argument); ValueError listing the valid forms.
+
+    A ``serve`` port must be in 1..65535 (0 would pick a port nobody can be told about).
+    """
+    kind, _, arg = spec.partition(":") if isinstance(spec, str) else ("", "", "")
+    ok = (kind == "none" and not arg) or kind == "save" or (kind == "connect" and bool(arg))
+    ok = ok or (kind == "serve" and (not arg or (arg.isdigit() and 1 <= int(arg) <= 65535)))
+    if not ok:
+        raise ValueError(f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}")
+    return kind, arg
 
 
 def _warn(reason: str, stacklevel: int) -> None:
