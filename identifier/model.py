@@ -166,6 +166,8 @@ class GraphIdentifier(nn.Module):
             )
         if states.shape[1] < 2:
             raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
+        if states.is_complex() or states.dtype == torch.bool:  # a cast would drop or invent data
+            raise ValueError(f"states must be a real (int or float) tensor, got {states.dtype}")
         check_finite(states, "states")
         return states.to(next(self.parameters()).dtype)
 

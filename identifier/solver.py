@@ -29,6 +29,7 @@ next window never backpropagates into the previous one.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from typing import Literal, overload
 
@@ -47,9 +48,17 @@ from identifier.solver_state import (
 __all__ = ["SolverState", "dual_init", "objective", "solve_graph"]
 
 
+def _real_dtype(t: torch.Tensor) -> bool:
+    return not (t.is_complex() or t.dtype == torch.bool)
+
+
 def _check_param(
     x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor
 ) -> torch.Tensor:
+    if isinstance(x, bool) or (isinstance(x, torch.Tensor) and not _real_dtype(x)):
+        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
+    if not isinstance(x, torch.Tensor | numbers.Real):
+        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
     t = torch.as_tensor(x, dtype=like.dtype, device=like.device)
     if t.dim() == 0:
         t = t.expand(batch)
@@ -207,8 +216,12 @@ def solve_graph(
         symmetric, non-negative, zero diagonal; and the state if ``return_state``.
     """
     dist3, a, b, squeeze = _validate(dist, alpha, beta)
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    if (
+        not isinstance(iterations, numbers.Integral)
+        or isinstance(iterations, bool)
+        or (iterations < 1)
+    ):
+        raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
     if not tol >= 0:
         raise ValueError(f"tol must be >= 0, got {tol}")
     bsz, n = dist3.shape[0], dist3.shape[-1]

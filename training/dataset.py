@@ -19,28 +19,8 @@ from typing import IO
 
 import numpy as np
 
-from .dataset_files import (
-    CHUNK_NAME,
-    FORMAT,
-    METADATA_NAME,
-    check_chunk_entry,
-    count,
-    remove_dataset,
-)
+from .dataset_files import FORMAT, METADATA_NAME, check_chunk_entry, count
 from .runtime import atomic_write
-
-__all__ = [
-    "CHUNK_NAME",
-    "FORMAT",
-    "FORMAT_VERSION",
-    "METADATA_NAME",
-    "BatchRef",
-    "ChunkInfo",
-    "Dataset",
-    "DatasetWriter",
-    "open_dataset",
-    "remove_dataset",
-]
 
 FORMAT_VERSION = 1
 
@@ -79,6 +59,18 @@ class BatchRef:
     indices: tuple[int, ...]
 
 
+def _real_array(name: str, value: object) -> np.ndarray:
+    """``value`` as float32, refusing what a cast would change (strings, complex) or NaN."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    arr = arr.astype(np.float32)
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise ValueError(f"{name} must be finite (in float32), got {bad} non-finite values")
+    return arr
+
+
 class DatasetWriter:
     """Stream windows to a dataset directory, one chunk file per full group of same-n windows.
 
@@ -99,9 +91,13 @@ class DatasetWriter:
         self._shape: tuple[int, int] | None = None  # (d, s) shared by every window
 
     def add(self, states: np.ndarray, adj: np.ndarray) -> None:
-        """Append one window: states (n, d, s) and its target adjacency (n, n)."""
-        states = np.asarray(states, dtype=np.float32)
-        adj = np.asarray(adj, dtype=np.float32)
+        """Append one window: states (n, d, s) and its target adjacency (n, n).
+
+        Raises:
+            ValueError: for non-real (string, complex, bool, object) or non-finite arrays,
+                or shapes that do not match.
+        """
+        states, adj = _real_array("states", states), _real_array("adj", adj)
         if states.ndim != 3 or adj.shape != (states.shape[0], states.shape[0]):
             raise ValueError(
                 f"window must be states (n, d, s) with adj (n, n), got {states.shape}, {adj.shape}"

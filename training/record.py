@@ -25,7 +25,8 @@ import envs
 from envs.config import is_integer, is_real
 
 from .config import RecordConfig, to_dict
-from .dataset import DatasetWriter, open_dataset, remove_dataset
+from .dataset import DatasetWriter, open_dataset
+from .dataset_files import remove_dataset
 from .heldout import collect_windows, draw_episode
 from .runtime import episode_rng
 from .validation import check_episodes
