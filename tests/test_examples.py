@@ -25,9 +25,14 @@ def test_every_example_is_tested() -> None:
 
 
 def test_identify_in_rl_loop_with_shipped_checkpoint() -> None:
-    out = _run("examples/identify_in_rl_loop.py", "--robots", "12", "--steps", "30")
+    out = _run("examples/identify_in_rl_loop.py", "--robots", "20", "--steps", "30")
     f1 = float(re.search(r"mean edge F1 over the episode: ([0-9.]+)", out).group(1))
-    assert 0.5 < f1 <= 1.0
+    # On this episode (20 robots, 30 steps, seeds 0-2) checkpoints/flocking.pt scores
+    # 0.995-0.997 and an untrained GraphIdentifier(IdentifierConfig.flocking()) 0.904-0.927
+    # (run() of the example on both): 0.98 fails a model that lost its training, while
+    # leaving 0.015 below the trained score for platform rounding. (12 robots could not
+    # tell them apart: the untrained model scores 0.979 there.)
+    assert 0.98 <= f1 <= 1.0
 
 
 def test_live_rerun_records_a_file(tmp_path: Path) -> None:
