@@ -384,7 +384,7 @@ TRAINING_CASES: list[Case] = [
         "train run dir in use",
         lambda t: _in_use(t),
         RunDirError,
-        r"run directory '.*bad' is in use by another trainer \(pid \d+\)",
+        r"directory '.*bad' is in use by another trainer or recorder \(it holds the directory",
     ),
     (
         "rerun sink spec",

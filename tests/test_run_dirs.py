@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import pytest
@@ -156,7 +155,7 @@ def test_a_second_trainer_on_a_run_directory_in_use_is_refused(tmp_path: Path) -
     done = train_online(tiny(tmp_path, steps=2))
     rows = _rows(done.run_dir)
     with RunLock(done.run_dir):  # as a trainer still running on it would hold it
-        with pytest.raises(RuntimeError, match=rf"in use by another trainer \(pid {os.getpid()}\)"):
+        with pytest.raises(RuntimeError, match=r"'.*tiny' is in use by another trainer"):
             train_online(dataclasses.replace(tiny(tmp_path, steps=2), resume=str(done.run_dir)))
     assert _rows(done.run_dir) == rows
     train_online(dataclasses.replace(tiny(tmp_path, steps=2), resume=str(done.run_dir)))  # free

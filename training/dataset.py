@@ -203,6 +203,8 @@ class Dataset:
             )
         if states.dtype != np.float32 or adj.dtype != np.float32:
             raise ValueError(f"dataset chunk {str(file)!r} is not float32")
+        if not (np.isfinite(states).all() and np.isfinite(adj).all()):  # once per decode
+            raise ValueError(f"dataset chunk {str(file)!r} holds non-finite values")
         states.flags.writeable = False
         adj.flags.writeable = False
         self._cache[index] = (states, adj)

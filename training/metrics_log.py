@@ -24,6 +24,12 @@ def read_rows(path: Path) -> list[dict]:
     return rows
 
 
+def _step(row: dict) -> float:
+    """A row's step (inf for a row without an int step: it is dropped on resume)."""
+    step = row.get("step")
+    return step if isinstance(step, int) and not isinstance(step, bool) else math.inf
+
+
 class MetricsLog:
     """Append-only JSONL metrics, cut on resume to the checkpoint's step.
 
@@ -36,8 +42,9 @@ class MetricsLog:
     def __init__(self, path: Path, *, resume_step: int = 0) -> None:
         self.path = path
         self.rows: list[dict] = []
-        if path.exists():
-            kept = [r for r in read_rows(path) if r.get("step", math.inf) <= resume_step]
+        if path.exists() or path.is_symlink():  # a planted link is replaced, never followed
+            rows = read_rows(path) if path.is_file() and not path.is_symlink() else []
+            kept = [r for r in rows if _step(r) <= resume_step]
 
             def write(handle: IO[bytes]) -> None:
                 for row in kept:

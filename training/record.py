@@ -28,7 +28,7 @@ from .config import RecordConfig, to_dict
 from .dataset import DatasetWriter, open_dataset
 from .dataset_files import remove_dataset
 from .heldout import collect_windows, draw_episode
-from .runtime import episode_rng
+from .runtime import RunLock, episode_rng
 from .validation import check_episodes
 
 
@@ -98,37 +98,42 @@ def _prepare_out(path: Path, overwrite: bool) -> None:
     """Make ``path`` an empty place for a new dataset; with ``overwrite`` replace an old one.
 
     Only a swarmgraph dataset (or the chunk files of an interrupted recording) is ever
-    deleted, and only its own files (`training.dataset.remove_dataset`).
+    deleted, and only its own files (`training.dataset_files.remove_dataset`). Called with
+    the directory's lock held.
     """
-    if path.is_symlink() or (path.exists() and not path.is_dir()):
-        raise ValueError(f"out {str(path)!r} exists and is not a directory")
-    if path.is_dir() and any(path.iterdir()):
+    if any(path.iterdir()):
         if not overwrite:
             raise ValueError(f"out {str(path)!r} is not empty; pass --overwrite to replace it")
         remove_dataset(path)
-    path.mkdir(parents=True, exist_ok=True)
 
 
 def record(cfg: RecordConfig) -> Path:
     """Write the dataset ``cfg`` describes and return its directory.
 
+    One recorder at a time writes a directory (`training.runtime.RunLock`).
+
     Raises:
         ValueError: for a bad config value, or a non-empty ``out`` without ``overwrite``.
+        RunDirError: if another recorder is writing ``out``.
     """
     _check(cfg)
     path = Path(cfg.out_dir)
-    _prepare_out(path, cfg.overwrite)
-    writer = DatasetWriter(
-        path, chunk_size=cfg.chunk_size, max_chunk_bytes=int(cfg.max_chunk_mb * 2**20)
-    )
-    bar = tqdm(total=total_windows(cfg), disable=not cfg.progress, unit="win", desc="record")
-    try:
-        for states, adj in generate(cfg):
-            writer.add(states, adj)
-            bar.update(1)
-    finally:
-        bar.close()
-    writer.close(source=cfg.source, seed=cfg.seed, config=to_dict(cfg))
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise ValueError(f"out {str(path)!r} exists and is not a directory")
+    path.mkdir(parents=True, exist_ok=True)
+    with RunLock(path):
+        _prepare_out(path, cfg.overwrite)
+        writer = DatasetWriter(
+            path, chunk_size=cfg.chunk_size, max_chunk_bytes=int(cfg.max_chunk_mb * 2**20)
+        )
+        bar = tqdm(total=total_windows(cfg), disable=not cfg.progress, unit="win", desc="record")
+        try:
+            for states, adj in generate(cfg):
+                writer.add(states, adj)
+                bar.update(1)
+        finally:
+            bar.close()
+        writer.close(source=cfg.source, seed=cfg.seed, config=to_dict(cfg))
     return path
 
 

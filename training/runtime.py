@@ -20,9 +20,7 @@ from identifier.checkpoint import write_atomically
 
 MIN_FREE_BYTES = 64 * 2**20
 """A run refuses to start with less free disk than this in its run directory."""
-LOCK_NAME = ".lock"
-"""The lock file of a run directory (`RunLock`)."""
-RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl")
+RUN_FILES = ("config.json", "checkpoint.pt", "metrics.jsonl", "recording.rrd")
 """Files whose presence makes a directory a run directory (a new run never replaces them)."""
 
 
@@ -196,39 +194,38 @@ def new_run_dir(
 
 
 class RunLock:
-    """An exclusive lock on a run directory, held while a trainer writes to it.
+    """An exclusive lock on a run (or dataset) directory, held while one process writes it.
 
-    ``flock`` on ``run_dir/.lock``: the kernel drops it when the process dies (SIGKILL
-    included), so a crashed run never leaves a stale lock; a second trainer on the same
-    directory is refused instead of interleaving its metrics with the first one's.
+    ``flock`` on the directory itself, so nothing is written into it: the kernel drops the
+    lock when the process dies (SIGKILL included), so a crashed run never leaves a stale
+    lock, and a second trainer (or recorder) on the same directory is refused instead of
+    interleaving its metrics or chunks with the first one's.
     """
 
-    def __init__(self, run_dir: Path) -> None:
-        self.path = Path(run_dir) / LOCK_NAME
-        self._handle: IO[str] | None = None
+    def __init__(self, directory: Path) -> None:
+        self.path = Path(directory)
+        self._fd: int | None = None
 
     def __enter__(self) -> RunLock:
-        handle = self.path.open("a+")
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError as exc:
+            raise RunDirError(f"cannot lock {str(self.path)!r}: {exc}") from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            handle.seek(0)
-            owner = handle.read().strip() or "unknown"
-            handle.close()
+            os.close(fd)
             raise RunDirError(
-                f"run directory {str(self.path.parent)!r} is in use by another trainer "
-                f"(pid {owner}); wait for it to end, or stop it, before using this directory"
+                f"directory {str(self.path)!r} is in use by another trainer or recorder (it "
+                "holds the directory's lock); wait for it to end, or stop it, first"
             ) from None
-        handle.truncate(0)
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        self._handle = handle
+        self._fd = fd
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._handle is not None:
-            self._handle.close()  # closing the file releases the lock
-            self._handle = None
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor releases the lock
+            self._fd = None
 
 
 def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
