@@ -130,3 +130,22 @@ def test_offline_training_stops_at_a_signal_and_resumes_exactly(
     assert load_checkpoint(run_dir / "checkpoint.pt")["progress"]["step"] == 3
     offline.train_offline(dataclasses.replace(cfg, resume=str(run_dir)))
     assert _rows(run_dir) == _rows(straight.run_dir)
+
+
+def test_a_diverged_run_ends_in_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import training.online as online
+    from training import cli
+
+    def diverges(*args: object, **kw: object) -> None:
+        raise FloatingPointError("non-finite training loss nan; update skipped")
+
+    monkeypatch.setattr(online, "train_step", diverges)
+    cmd = _cmd(tmp_path, "nan")[3:]  # the arguments after "python -m training.cli"
+    with pytest.raises(SystemExit) as info:
+        cli.main(cmd)
+    assert info.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "stopped: non-finite training loss nan" in err[0]
+    assert "a resume repeats the same updates" in err[0]

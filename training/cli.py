@@ -64,6 +64,15 @@ def main(args: Sequence[str] | None = None) -> None:
             raise
         print(f"swarmgraph: error: {exc}", file=sys.stderr)
         sys.exit(2)
+    except FloatingPointError as exc:  # a diverged run: deterministic, so a resume repeats it
+        if os.environ.get("SWARMGRAPH_TRACEBACK"):
+            raise
+        print(
+            f"swarmgraph: stopped: {exc}; the last checkpoint stands, but a resume repeats "
+            "the same updates: lower --lr or change --seed for a new run",
+            file=sys.stderr,
+        )
+        sys.exit(1)
 
 
 def _run(cfg: object) -> None:
