@@ -78,3 +78,10 @@ def test_every_pattern_is_specific(tmp_path: Path) -> None:
         if others:
             loose.append(f"{what!r} also matches {others}")
     assert not loose, "\n".join(loose)
+
+
+def test_docs_list_every_case_in_order() -> None:
+    """docs/reliability.md is regenerated (scripts/reliability_doc.py) when the table changes."""
+    page = (Path(__file__).resolve().parents[1] / "docs" / "reliability.md").read_text()
+    rows = re.findall(r"^\| (.+?) \| `\w+` \(expected `\w+`\) \|", page, flags=re.M)
+    assert rows == [c[0] for c in CASES], "run .venv/bin/python scripts/reliability_doc.py"
