@@ -12,8 +12,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
+
+from identifier.motion_config import MotionConfig
 
 
 def _fail(name: str, value: object, rule: str) -> None:
@@ -115,6 +117,14 @@ class IdentifierConfig:
     solver_knn: int | None = None
     """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
     O(n·k′) solver work); None (default) runs the full solver."""
+    encoder: Literal["first-order", "motion"] = "first-order"
+    """first-order: the self-attention encoder of feature distances (the paper's, grown);
+    motion: the motion-aware encoder (:mod:`identifier.motion_encoder`, configured by
+    ``motion``). With motion the first-order fields (pre_layers' inner sizes, residual, center,
+    attention, post_layers, distance_power, calibration_components, standardize, precision)
+    are unused: :meth:`motion_aware` sets them off."""
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    """The motion encoder's parts (used with ``encoder = "motion"`` only)."""
     solver_compiled: bool | Literal["cpp"] = False
     """Run the no-grad solver iterations as torch.compile'd fused blocks (True; fast at large n,
     the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
@@ -149,6 +159,9 @@ class IdentifierConfig:
         _choice("head_out", self.head_out, ("sigmoid", "tanh"))
         _choice("calibration", self.calibration, ("monotone", "pairwise"))
         _choice("solver_compiled", self.solver_compiled, (False, True, "cpp"))
+        _choice("encoder", self.encoder, ("first-order", "motion"))
+        if not isinstance(self.motion, MotionConfig):
+            _fail("motion", self.motion, "a MotionConfig")
         self._check_numbers(put)
         self._check_combinations()
 
@@ -187,7 +200,7 @@ class IdentifierConfig:
                 "calibration_components",
                 self.calibration_components,
                 f"left at {default['calibration_components']} with calibration='pairwise' "
-                "(only the monotone calibration uses it)",
+                "(it does nothing there: only the monotone calibration uses it)",
             )
         if not self.precision and (
             self.precision_null_threshold != default["precision_null_threshold"]
@@ -196,20 +209,21 @@ class IdentifierConfig:
                 "precision_null_threshold",
                 self.precision_null_threshold,
                 f"left at {default['precision_null_threshold']} with precision=False "
-                "(only the precision block uses it)",
+                "(it does nothing there: only the precision block uses it)",
             )
         grad = self.grad_iterations
         if grad is not None and grad > self.solver_iterations:
             _fail(
                 "grad_iterations",
                 grad,
-                f"<= solver_iterations = {self.solver_iterations} (None differentiates all)",
+                f"<= solver_iterations = {self.solver_iterations} (more does nothing; None "
+                "differentiates all)",
             )
         if self.solver_knn is not None and self.solver_compiled == "cpp":
             _fail(
                 "solver_compiled",
                 "cpp",
-                "False or True with solver_knn (cpp runs the full solver only)",
+                "False or True with solver_knn (cpp does nothing there: it runs the full solver)",
             )
 
     @property
@@ -242,6 +256,20 @@ class IdentifierConfig:
             standardize=True,
             precision=True,
             calibration="pairwise",
+            solver_iterations=300,
+            grad_iterations=20,
+        )
+
+    @classmethod
+    def motion_aware(cls) -> IdentifierConfig:
+        """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
+        any frame spacing; motion evidence (acceleration regressions, learned local messages),
+        the spectral-precision and distance statistics, a pair network, Algorithm 1 and the
+        pairwise calibration φ(w, Y)."""
+        return cls(
+            distance_power=None,
+            calibration="pairwise",
+            encoder="motion",
             solver_iterations=300,
             grad_iterations=20,
         )

@@ -26,7 +26,7 @@ from identifier import GraphIdentifier, SolverState, metrics
 
 from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
 from .config import OnlineConfig, to_dict
-from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
+from .heldout import WindowBatch, build_heldout, evaluate
 from .metrics_log import MetricsLog
 from .resume import resumed_config
 from .runtime import (
@@ -42,6 +42,7 @@ from .runtime import (
 )
 from .step import train_step
 from .validation import check_online
+from .windows import draw_team, make_env
 
 
 @dataclass
