@@ -78,12 +78,6 @@ class TrajectoryWindow(BaseParallelWrapper[str, Any, Any], EzPickle):
             raise TypeError(
                 f"env.unwrapped must provide joint_state() and adjacency(), got {type(base)!r}"
             )
-        cycles = getattr(base, "max_cycles", None)
-        if isinstance(cycles, int) and length > cycles + 1:  # it would never fill
-            raise ValueError(
-                f"length must be <= the env's max_cycles + 1 = {cycles + 1} (an episode "
-                f"buffers at most that many states), actual value: {length!r}"
-            )
         n = len(env.possible_agents)
         n_state = int(getattr(base, "state_dim", 4))
         dims = tuple(state_dims)

@@ -113,7 +113,7 @@ class IdentifierConfig:
     solver_tol: float = 1e-5
     """Relative dual-change tolerance ε of Algorithm 1 (the paper's 1e-5)."""
     grad_iterations: int | None = 20
-    """Final solver iterations that carry gradient (None = all K; see identifier.solver)."""
+    """Final solver iterations that carry gradient (None, or more than K: all K)."""
     solver_knn: int | None = None
     """Learn only edges among each robot's k′ nearest candidates (identifier.solver_knn;
     O(n·k′) solver work); None (default) runs the full solver."""
@@ -210,14 +210,6 @@ class IdentifierConfig:
                 self.precision_null_threshold,
                 f"left at {default['precision_null_threshold']} with precision=False "
                 "(it does nothing there: only the precision block uses it)",
-            )
-        grad = self.grad_iterations
-        if grad is not None and grad > self.solver_iterations:
-            _fail(
-                "grad_iterations",
-                grad,
-                f"<= solver_iterations = {self.solver_iterations} (more does nothing; None "
-                "differentiates all)",
             )
         if self.solver_knn is not None and self.solver_compiled == "cpp":
             _fail(

@@ -642,10 +642,10 @@ IDENTIFIER_CASES: list[Case] = [
         r"solver_iterations must be an int >= 1, got 0",
     ),
     (
-        "config grad > solver iterations",
-        lambda t: IdentifierConfig(solver_iterations=10),
+        "config grad_iterations 0",
+        lambda t: IdentifierConfig(grad_iterations=0),
         ValueError,
-        r"grad_iterations must be <= solver_iterations = 10 \(None differentiates all\), got 20",
+        r"^grad_iterations must be an int >= 1, got 0$",
     ),
     (
         "config unused components",

@@ -10,7 +10,6 @@ import pytest
 from test_record_safety import _cfg
 from test_run_dirs import tiny
 
-import envs
 from training.dataset import open_dataset
 from training.metrics_log import MetricsLog
 from training.online import train_online
@@ -78,11 +77,3 @@ def test_a_forged_chunk_with_nan_is_refused_when_read(tmp_path: Path) -> None:
     (path / "metadata.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=r"chunk-00000\.npz' holds non-finite values"):
         open_dataset(path).load_chunk(0)
-
-
-def test_a_window_longer_than_an_episode_is_refused() -> None:
-    envs.TrajectoryWindow(envs.FlockingEnv(4, max_cycles=9), length=10)  # fills at the last step
-    with pytest.raises(ValueError, match=r"length must be <= the env's max_cycles \+ 1 = 10"):
-        envs.TrajectoryWindow(envs.FlockingEnv(4, max_cycles=9), length=11)
-    with pytest.raises(ValueError, match=r"= 151 .*actual value: 1000000000"):
-        envs.TrajectoryWindow(envs.FlockingEnv(4), length=10**9)  # not an 80 GB buffer

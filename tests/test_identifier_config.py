@@ -34,6 +34,8 @@ BAD = {  # one value per field that must be refused, naming the field
     "grad_iterations": 2.5,
     "solver_knn": True,
     "solver_compiled": "cuda",
+    "encoder": "transformer",
+    "motion": {"neighbours": 16},
 }
 
 
@@ -63,8 +65,7 @@ def test_layers_that_do_not_chain_fail_at_construction_not_in_forward() -> None:
     [
         ({"calibration": "pairwise", "calibration_components": 2}, "only the monotone"),
         ({"precision_null_threshold": 4.0}, "only the precision block uses it"),
-        ({"solver_iterations": 10, "grad_iterations": 20}, r"<= solver_iterations = 10"),
-        ({"solver_knn": 8, "solver_compiled": "cpp"}, "cpp runs the full solver only"),
+        ({"solver_knn": 8, "solver_compiled": "cpp"}, "cpp does nothing there"),
     ],
 )
 def test_a_field_that_would_do_nothing_is_an_error(fields: dict, pattern: str) -> None:

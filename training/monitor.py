@@ -182,7 +182,7 @@ class LinkMonitor:
         baseline: Literal["link", "population"] = "population",
     ) -> None:
         self.links = nominal_links(nominal_adj)
-        if not (is_real(collapse_ratio) and 0.0 < collapse_ratio < 1.0):  # type: ignore[operator]
+        if not (is_real(collapse_ratio) and 0.0 < collapse_ratio < 1.0):
             raise ValueError(f"collapse_ratio must be in (0, 1), got {collapse_ratio!r}")
         for name, value in (("confirm_windows", confirm_windows), ("baseline_windows",
                                                                     baseline_windows)):  # fmt: skip

@@ -57,7 +57,7 @@ def _counts(field: str, value: Any) -> None:
     _need(ok, field, value, "a non-empty list of ints >= 2")
 
 
-def env_options_work(env: str, field: str, value: object, **options: float) -> None:
+def env_options_work(env: str, field: str, value: object, **options: Any) -> None:
     """Raise ValueError naming ``field`` unless ``options`` make a valid ``env`` config."""
     cls = envs.FlockingConfig if env == "flocking" else envs.FormationConfig
     try:
@@ -73,7 +73,7 @@ def team_fits(env: str, field: str, n_robots: int, spawn_size: float | None) -> 
         check_fits(n_robots, cfg)
     except ValueError as exc:
         raise ValueError(f"{field} cannot work: {exc}") from None
-    side = cfg.spawn_size if spawn_size is None else spawn_size  # type: ignore[attr-defined]
+    side = cfg.spawn_size if spawn_size is None else spawn_size
     gap = SPAWN_GAP * cfg.robot_radius
     if spawn_coverage(n_robots, side, gap) > JAMMING_COVERAGE:
         raise ValueError(
