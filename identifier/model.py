@@ -189,6 +189,8 @@ class GraphIdentifier(nn.Module):
                 f"states must hold at least 3 frames for the motion encoder, got d = "
                 f"{states.shape[2]}"
             )
+        if states.is_complex() or states.dtype == torch.bool:  # a cast would drop or invent data
+            raise ValueError(f"states must be a real (int or float) tensor, got {states.dtype}")
         check_finite(states, "states")
         return states.to(next(self.parameters()).dtype)
 

@@ -19,11 +19,10 @@ from typing import IO
 
 import numpy as np
 
+from .dataset_files import FORMAT, METADATA_NAME, check_chunk_entry, count
 from .runtime import atomic_write
 
-FORMAT = "swarmgraph-dataset"
 FORMAT_VERSION = 1
-METADATA_NAME = "metadata.json"
 
 
 def package_version() -> str:
@@ -60,6 +59,18 @@ class BatchRef:
     indices: tuple[int, ...]
 
 
+def _real_array(name: str, value: object) -> np.ndarray:
+    """``value`` as float32, refusing what a cast would change (strings, complex) or NaN."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    arr = arr.astype(np.float32)
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise ValueError(f"{name} must be finite (in float32), got {bad} non-finite values")
+    return arr
+
+
 class DatasetWriter:
     """Stream windows to a dataset directory, one chunk file per full group of same-n windows.
 
@@ -80,9 +91,13 @@ class DatasetWriter:
         self._shape: tuple[int, int] | None = None  # (d, s) shared by every window
 
     def add(self, states: np.ndarray, adj: np.ndarray) -> None:
-        """Append one window: states (n, d, s) and its target adjacency (n, n)."""
-        states = np.asarray(states, dtype=np.float32)
-        adj = np.asarray(adj, dtype=np.float32)
+        """Append one window: states (n, d, s) and its target adjacency (n, n).
+
+        Raises:
+            ValueError: for non-real (string, complex, bool, object) or non-finite arrays,
+                or shapes that do not match.
+        """
+        states, adj = _real_array("states", states), _real_array("adj", adj)
         if states.ndim != 3 or adj.shape != (states.shape[0], states.shape[0]):
             raise ValueError(
                 f"window must be states (n, d, s) with adj (n, n), got {states.shape}, {adj.shape}"
@@ -188,6 +203,8 @@ class Dataset:
             )
         if states.dtype != np.float32 or adj.dtype != np.float32:
             raise ValueError(f"dataset chunk {str(file)!r} is not float32")
+        if not (np.isfinite(states).all() and np.isfinite(adj).all()):  # once per decode
+            raise ValueError(f"dataset chunk {str(file)!r} holds non-finite values")
         states.flags.writeable = False
         adj.flags.writeable = False
         self._cache[index] = (states, adj)
@@ -276,13 +293,11 @@ def open_dataset(path: str | Path, *, cache_bytes: int = 2**30) -> Dataset:
     for key in ("chunks", "window_length", "state_dim"):
         if key not in meta:
             raise ValueError(f"{str(meta_file)!r} lacks the {key!r} field")
+    for key in ("window_length", "state_dim"):
+        if not count(meta[key], 0):
+            raise ValueError(f"{str(meta_file)!r}: {key} must be an int >= 0, got {meta[key]!r}")
+    if not isinstance(meta["chunks"], list):
+        raise ValueError(f"{str(meta_file)!r}: chunks must be a list, got {meta['chunks']!r}")
     for chunk in meta["chunks"]:
-        file = path / chunk["file"]
-        if not file.is_file():
-            raise ValueError(f"dataset {str(path)!r}: listed chunk {chunk['file']!r} is missing")
-        if file.stat().st_size != chunk["bytes"]:
-            raise ValueError(
-                f"dataset chunk {str(file)!r} is truncated or altered: "
-                f"{file.stat().st_size} bytes, metadata lists {chunk['bytes']}"
-            )
+        check_chunk_entry(path, meta_file, chunk)
     return Dataset(path, meta, cache_bytes=cache_bytes)

@@ -10,8 +10,11 @@ gradients are averaged (`training.distributed`); only rank 0 writes files.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import hashlib
 import json
+import signal
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,13 +27,23 @@ from tqdm import tqdm
 from identifier import GraphIdentifier, metrics
 
 from . import distributed as ddp
-from .checkpointing import Progress, load_training_state, save_training_state
-from .config import OfflineConfig, from_dict, to_dict
+from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
+from .config import OfflineConfig, to_dict
 from .dataset import BatchRef, Dataset, open_dataset
 from .heldout import WindowBatch, evaluate
 from .metrics_log import MetricsLog
-from .runtime import model_generator, prepare_run_dir
+from .resume import resumed_config
+from .runtime import (
+    Interrupted,
+    RunLock,
+    StopSignals,
+    atomic_write,
+    model_generator,
+    new_run_dir,
+    prepare_run_dir,
+)
 from .step import train_step
+from .validation import check_offline, check_offline_data
 
 
 @dataclass
@@ -53,16 +66,6 @@ def parameter_digest(model: torch.nn.Module) -> str:
         h.update(name.encode())
         h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
     return h.hexdigest()
-
-
-def _check(cfg: OfflineConfig) -> None:
-    if not cfg.datasets:
-        raise ValueError("datasets must name at least one dataset directory, got ()")
-    for name in ("steps", "batch_size", "heldout_max_windows"):
-        if getattr(cfg, name) < 1:
-            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)!r}")
-    if not 0.0 <= cfg.heldout_fraction < 1.0:
-        raise ValueError(f"heldout_fraction must be in [0, 1), got {cfg.heldout_fraction!r}")
 
 
 def heldout_split(cfg: OfflineConfig, data: list[Dataset]) -> list[dict[int, set[int]]]:
@@ -151,26 +154,38 @@ def train_offline(cfg: OfflineConfig) -> OfflineResult:
 
 
 def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
+    with contextlib.ExitStack() as lock:  # the run directory's lock (rank 0), signal handlers
+        return _train_locked(cfg, world, lock)
+
+
+def _train_locked(
+    cfg: OfflineConfig, world: ddp.World, lock: contextlib.ExitStack
+) -> OfflineResult:
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
-        saved = json.loads((run_dir / "config.json").read_text())
-        cfg = from_dict(OfflineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
+        cfg = resumed_config(cfg, run_dir)
     else:
-        run_dir = Path(cfg.run_root) / cfg.run_name
-    _check(cfg)
+        run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name, say=world.is_main)
+        if fresh is not None:
+            cfg = dataclasses.replace(cfg, name=fresh)
+    check_offline(cfg)
     cache = int(cfg.cache_mb * 2**20)
     data = [open_dataset(p, cache_bytes=cache) for p in cfg.datasets]
+    check_offline_data(cfg, data)
     split = heldout_split(cfg, data)
+    ddp.barrier(world)  # every process chose the run directory before rank 0 writes to it
     if world.is_main:
         prepare_run_dir(run_dir)
-        (run_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=2))
+        lock.enter_context(RunLock(run_dir))  # one trainer per run directory
+        text = json.dumps(to_dict(cfg), indent=2).encode()
+        atomic_write(run_dir / "config.json", lambda f: f.write(text))
     ddp.barrier(world)
 
     model = _build_model(cfg, world.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     progress = Progress()
-    if cfg.resume is not None:
-        progress, _, _ = load_training_state(run_dir, model, optimizer)
+    if cfg.resume is not None and (run_dir / CHECKPOINT_NAME).is_file():
+        progress, _, _ = load_training_state(run_dir, model, optimizer, config=cfg)
     ddp.broadcast_parameters(model, world)
     heldout = heldout_batches(cfg, data, split) if world.is_main else []
     log = None
@@ -181,22 +196,29 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
         raise ValueError(f"datasets {cfg.datasets!r} give no minibatch of >= {world.size} windows")
 
     def save() -> None:
+        if log is not None:
+            log.sync()  # the rows the checkpoint covers are on disk before it is
         if world.is_main:
             save_training_state(
                 run_dir, model, optimizer, progress, config=to_dict(cfg), solver_state=None
             )
 
-    last_eval: dict[str, float] = {}
+    logged = log.logged(progress.step, "eval") if log is not None else None
+    last_eval: dict[str, float] = logged or {}
+    eval_step = progress.step if logged is not None else -1  # a finished run is not re-evaluated
+    start_step = progress.step
 
     def run_eval() -> None:
-        nonlocal last_eval
+        nonlocal last_eval, eval_step
         if world.is_main and heldout and log is not None:
             last_eval = evaluate(model, heldout, threshold=cfg.threshold)
             log.write(progress.step, "eval", last_eval)
+        eval_step = progress.step
 
     bar = tqdm(total=cfg.steps, initial=progress.step, disable=not (cfg.progress and world.is_main))
     started, windows = time.perf_counter(), 0
     plan, plan_epoch = [], -1
+    stop = lock.enter_context(StopSignals())  # SIGINT/SIGTERM: checkpoint after this step
     try:
         while progress.step < cfg.steps:
             epoch, position = divmod(progress.step, plan_len)
@@ -214,7 +236,8 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
                 model, optimizer, states, target, grad_clip=cfg.grad_clip, after_backward=hook
             )
             mae = float(metrics.mae(out.adj_hat, target).mean())
-            loss, mae = ddp.allreduce_sum([out.loss * weight, mae * weight], world)
+            asked = float(stop.requested is not None)  # every process stops after the same step
+            loss, mae, asked = ddp.allreduce_sum([out.loss * weight, mae * weight, asked], world)
             progress = Progress(progress.step + 1, epoch, position + 1)
             windows += total
             if log is not None:
@@ -228,10 +251,15 @@ def _train(cfg: OfflineConfig, world: ddp.World) -> OfflineResult:
                 run_eval()
             if cfg.checkpoint_every and progress.step % cfg.checkpoint_every == 0:
                 save()
+            if asked:
+                save()
+                bar.close()
+                raise Interrupted(stop.requested or signal.SIGTERM, progress.step, run_dir)
         rate = windows / max(time.perf_counter() - started, 1e-9)
-        if not cfg.eval_every or progress.step % cfg.eval_every != 0:
+        if eval_step != progress.step:
             run_eval()
-        save()
+        if progress.step != start_step:
+            save()
     finally:
         bar.close()
         if log is not None:

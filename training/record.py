@@ -14,16 +14,20 @@ Windows stream to chunk files as they are generated (docs/datasets.md).
 
 from __future__ import annotations
 
-import shutil
+import math
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from envs.config import is_integer, is_real
+
 from .config import RecordConfig, to_dict
-from .dataset import METADATA_NAME, DatasetWriter, open_dataset
-from .runtime import episode_rng
+from .dataset import DatasetWriter, open_dataset
+from .dataset_files import remove_dataset
+from .runtime import RunLock, episode_rng
+from .validation import check_episodes
 from .windows import collect_windows, draw_episode, gaussian_window
 
 
@@ -37,14 +41,22 @@ def _check(cfg: RecordConfig) -> None:
         "episodes.max_cycles": cfg.episodes.max_cycles,
     }
     for name, value in positive.items():
-        if value < 1:
-            raise ValueError(f"{name} must be >= 1, got {value!r}")
-    if not cfg.max_chunk_mb > 0:
-        raise ValueError(f"max_chunk_mb must be > 0, got {cfg.max_chunk_mb!r}")
-    if not np.isfinite(cfg.sigma) or cfg.sigma < 0:
+        if not is_integer(value) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    if not (is_real(cfg.max_chunk_mb) and 0 < cfg.max_chunk_mb < math.inf):
+        raise ValueError(f"max_chunk_mb must be a finite float > 0, got {cfg.max_chunk_mb!r}")
+    if not (is_real(cfg.sigma) and np.isfinite(cfg.sigma) and cfg.sigma >= 0):
         raise ValueError(f"sigma must be a finite float >= 0, got {cfg.sigma!r}")
-    if min(cfg.episodes.n_robots, default=0) < 2:
-        raise ValueError(f"episodes.n_robots must all be >= 2, got {cfg.episodes.n_robots!r}")
+    if not is_integer(cfg.seed) or cfg.seed < 0:
+        raise ValueError(f"seed must be an int >= 0, got {cfg.seed!r}")
+    if cfg.source not in ("flocking", "formation", "gaussian"):
+        raise ValueError(
+            f"source must be 'flocking', 'formation' or 'gaussian', got {cfg.source!r}"
+        )
+    if cfg.target not in ("mean", "last"):
+        raise ValueError(f"target must be 'mean' or 'last', got {cfg.target!r}")
+    gaussian = cfg.source == "gaussian"
+    check_episodes("formation" if gaussian else cfg.source, cfg.episodes, spawns=not gaussian)
     if cfg.source != "gaussian" and cfg.window > cfg.episodes.max_cycles:
         raise ValueError(
             f"window ({cfg.window}) must not exceed episodes.max_cycles ({cfg.episodes.max_cycles})"
@@ -80,41 +92,45 @@ def generate(cfg: RecordConfig) -> Iterator[tuple[np.ndarray, np.ndarray]]:
 
 
 def _prepare_out(path: Path, overwrite: bool) -> None:
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"out {str(path)!r} exists and is not a directory")
-    if path.is_dir() and any(path.iterdir()):
+    """Make ``path`` an empty place for a new dataset; with ``overwrite`` replace an old one.
+
+    Only a swarmgraph dataset (or the chunk files of an interrupted recording) is ever
+    deleted, and only its own files (`training.dataset_files.remove_dataset`). Called with
+    the directory's lock held.
+    """
+    if any(path.iterdir()):
         if not overwrite:
             raise ValueError(f"out {str(path)!r} is not empty; pass --overwrite to replace it")
-        # Invalidate first, so a crash while deleting never leaves a dataset listing gone chunks.
-        (path / METADATA_NAME).unlink(missing_ok=True)
-        for child in path.iterdir():
-            if child.is_dir():
-                shutil.rmtree(child)
-            else:
-                child.unlink()
-    path.mkdir(parents=True, exist_ok=True)
+        remove_dataset(path)
 
 
 def record(cfg: RecordConfig) -> Path:
     """Write the dataset ``cfg`` describes and return its directory.
 
+    One recorder at a time writes a directory (`training.runtime.RunLock`).
+
     Raises:
         ValueError: for a bad config value, or a non-empty ``out`` without ``overwrite``.
+        RunDirError: if another recorder is writing ``out``.
     """
     _check(cfg)
     path = Path(cfg.out_dir)
-    _prepare_out(path, cfg.overwrite)
-    writer = DatasetWriter(
-        path, chunk_size=cfg.chunk_size, max_chunk_bytes=int(cfg.max_chunk_mb * 2**20)
-    )
-    bar = tqdm(total=total_windows(cfg), disable=not cfg.progress, unit="win", desc="record")
-    try:
-        for states, adj in generate(cfg):
-            writer.add(states, adj)
-            bar.update(1)
-    finally:
-        bar.close()
-    writer.close(source=cfg.source, seed=cfg.seed, config=to_dict(cfg))
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise ValueError(f"out {str(path)!r} exists and is not a directory")
+    path.mkdir(parents=True, exist_ok=True)
+    with RunLock(path):
+        _prepare_out(path, cfg.overwrite)
+        writer = DatasetWriter(
+            path, chunk_size=cfg.chunk_size, max_chunk_bytes=int(cfg.max_chunk_mb * 2**20)
+        )
+        bar = tqdm(total=total_windows(cfg), disable=not cfg.progress, unit="win", desc="record")
+        try:
+            for states, adj in generate(cfg):
+                writer.add(states, adj)
+                bar.update(1)
+        finally:
+            bar.close()
+        writer.close(source=cfg.source, seed=cfg.seed, config=to_dict(cfg))
     return path
 
 

@@ -11,10 +11,12 @@ import collections
 import functools
 import importlib.util
 import json
+import os
 import pathlib
 import shutil
 import socket
 import subprocess
+import sys
 import time
 import urllib.parse
 import warnings
@@ -33,7 +35,7 @@ from training.blueprint import (
     make_blueprint,
 )
 
-__all__ = ["VALID_SPECS", "NullLogger", "RerunLogger", "make_blueprint"]
+__all__ = ["VALID_SPECS", "NullLogger", "RerunLogger", "check_spec", "make_blueprint"]
 
 VALID_SPECS = ("save", "save:PATH", "serve", "serve:GRPC_PORT", "connect:URL", "none")
 
@@ -121,17 +123,9 @@ class RerunLogger:
         Raises:
             ValueError: If ``spec`` is not one of :data:`VALID_SPECS`.
         """
-        kind, _, arg = spec.partition(":")
-        if kind == "none" and not arg:
+        kind, arg = check_spec(spec)
+        if kind == "none":
             return NullLogger(**kw)
-        if (
-            kind not in ("save", "serve", "connect")
-            or (kind == "connect" and not arg)
-            or (kind == "serve" and arg and not arg.isdigit())
-        ):
-            raise ValueError(
-                f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}"
-            )
         blueprint = make_blueprint()
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
         server = path = viewer_url = None
@@ -305,6 +299,19 @@ class NullLogger(RerunLogger):
         """Nothing to close."""
 
 
+def check_spec(spec: object) -> tuple[str, str]:
+    """Split a sink spec into (kind, argument); ValueError listing the valid forms.
+
+    A ``serve`` port must be in 1..65535 (0 would pick a port nobody can be told about).
+    """
+    kind, _, arg = spec.partition(":") if isinstance(spec, str) else ("", "", "")
+    ok = (kind == "none" and not arg) or kind == "save" or (kind == "connect" and bool(arg))
+    ok = ok or (kind == "serve" and (not arg or (arg.isdigit() and 1 <= int(arg) <= 65535)))
+    if not ok:
+        raise ValueError(f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}")
+    return kind, arg
+
+
 def _warn(reason: str, stacklevel: int) -> None:
     warnings.warn(
         f"rerun logging failed: {reason}; continuing without the viewer",
@@ -354,6 +361,27 @@ def rerun_executable() -> str:
     return found
 
 
+_PDEATHSIG_EXEC = """
+import ctypes, os, signal, sys
+ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+if os.getppid() != int(sys.argv[1]):
+    sys.exit(0)  # the parent died before the line above
+os.execv(sys.argv[2], sys.argv[2:])
+"""
+
+
+def _dies_with_us(cmd: list[str]) -> list[str]:
+    """``cmd`` wrapped so that the kernel sends it SIGTERM when this process dies.
+
+    On Linux a tiny launcher sets ``PR_SET_PDEATHSIG`` and then execs ``cmd`` (same pid),
+    so a trainer killed by SIGKILL does not leave its viewer server holding the ports;
+    elsewhere ``cmd`` is returned unchanged (a clean exit still stops the server).
+    """
+    if not sys.platform.startswith("linux"):
+        return cmd
+    return [sys.executable, "-c", _PDEATHSIG_EXEC, str(os.getpid()), *cmd]
+
+
 def _start_loopback_server(
     grpc_port: int | None, timeout_s: float = 15.0
 ) -> tuple[subprocess.Popen[bytes], str, str]:
@@ -366,7 +394,9 @@ def _start_loopback_server(
     web_port = _free_port(9090)
     cmd = [rerun_executable(), "--serve-web", "--bind", "127.0.0.1"]
     cmd += ["--port", str(grpc_port), "--web-viewer-port", str(web_port)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _dies_with_us(cmd), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     deadline = time.monotonic() + timeout_s
     while not (_is_listening(grpc_url, 0.2) and _is_listening(f"http://127.0.0.1:{web_port}", 0.2)):
