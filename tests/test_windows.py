@@ -87,6 +87,9 @@ def test_mixture_is_seeded_and_respects_its_ranges() -> None:
         flocking_window=(10, 40),
         gaussian_robots=(5, 7),
         gaussian_samples=(20, 40),
+        transient_robots=(4,),
+        transient_episodes=1,
+        transient_steps=200,
     )
     first = WindowMixture(cfg, np.random.default_rng(9))
     second = WindowMixture(cfg, np.random.default_rng(9))
@@ -100,4 +103,4 @@ def test_mixture_is_seeded_and_respects_its_ranges() -> None:
         assert np.allclose(y, y.transpose(0, 2, 1)) and (y >= 0).all()
         if src == "flocking":
             assert 10 <= x.shape[2] <= 40
-    assert seen == {"physical", "flocking", "gaussian"}
+    assert seen == {"physical", "transient", "flocking", "gaussian"}

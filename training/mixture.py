@@ -6,6 +6,9 @@
 * ``flocking``: FlockingEnv under the Olfati-Saber controller with persistent link outages
   (a random fraction of all robot pairs cannot communicate for the whole episode), positions,
   windows of 10–100 steps; target = the mean degraded graph over the window's frames;
+* ``transient``: FormationEnv without process noise, from the spawn onto the slots, with light
+  to heavy damping (under-damped springs to nearly first-order consensus), 40–200 frames taken
+  every 1st to 20th step; target = the formation graph;
 * ``gaussian``: the paper's sampler (ER graph, ``x ~ N(0, L⁺ + σI)``, 2000–10000 samples).
 
 Env episodes are recorded once into a pool (:func:`training.windows.record_episode`) and cut
@@ -35,8 +38,8 @@ __all__ = ["MixtureConfig", "WindowMixture"]
 class MixtureConfig:
     """What the motion identifier is trained on (ranges are inclusive, drawn uniformly)."""
 
-    weights: tuple[float, float, float] = (0.45, 0.35, 0.2)
-    """Probability of a batch from the physical, flocking and gaussian sources."""
+    weights: tuple[float, float, float, float] = (0.35, 0.15, 0.3, 0.2)
+    """Probability of a batch from the physical, transient, flocking and gaussian sources."""
     physical_robots: tuple[int, ...] = (10, 20, 30, 40, 50, 60)
     """Physical: robot counts of the episode pool."""
     physical_episodes: int = 6
@@ -61,6 +64,24 @@ class MixtureConfig:
     """Physical: process-noise std, m/s² (log-uniform)."""
     physical_radius: tuple[float, float] = (2.0, 5.0)
     """Physical: radius of the ring of formation slots, m."""
+    transient_robots: tuple[int, ...] = (5, 10, 20, 30)
+    """Transient: robot counts of the episode pool."""
+    transient_episodes: int = 8
+    """Transient: pool episodes per robot count."""
+    transient_steps: int = 1500
+    """Transient: env steps recorded per episode (from the spawn)."""
+    transient_window: tuple[int, int] = (40, 200)
+    """Transient: window length in frames."""
+    transient_strides: tuple[int, ...] = (1, 2, 5, 10, 20)
+    """Transient: frame spacings."""
+    transient_damping: tuple[float, float] = (0.0, 6.0)
+    """Transient: k_d, 1/s (0: undamped springs; large: nearly first-order consensus)."""
+    transient_anchor: tuple[float, float] = (0.0, 0.5)
+    """Transient: ε_a."""
+    transient_stiffness: tuple[float, float] = (0.5, 4.0)
+    """Transient: k_p, 1/s² (log-uniform)."""
+    transient_spawn: tuple[float, float] = (2.0, 6.0)
+    """Transient: side of the spawn square, m."""
     flocking_robots: tuple[int, ...] = (10, 20, 30, 40, 50)
     """Flocking: robot counts of the episode pool."""
     flocking_episodes: int = 24
@@ -106,6 +127,8 @@ class WindowMixture:
         self.batches = 0
         self.physical = {n: [self._physical(n) for _ in range(cfg.physical_episodes)]
                          for n in cfg.physical_robots}  # fmt: skip
+        self.transient = {n: [self._transient(n) for _ in range(cfg.transient_episodes)]
+                          for n in cfg.transient_robots}  # fmt: skip
         self.flocking = {n: [self._flocking(n) for _ in range(cfg.flocking_episodes)]
                          for n in cfg.flocking_robots}  # fmt: skip
 
@@ -124,6 +147,22 @@ class WindowMixture:
             "formation", episode, steps=cfg.physical_steps, source="formation_errors"
         )
 
+    def _transient(self, n: int) -> EpisodeRecord:
+        cfg, rng = self.cfg, self.rng
+        kwargs = {
+            "p": float(rng.uniform(*cfg.physical_p)),
+            "stiffness": _log_uniform(rng, *cfg.transient_stiffness),
+            "damping_gain": float(rng.uniform(*cfg.transient_damping)),
+            "anchor_gain": float(rng.uniform(*cfg.transient_anchor)),
+            "process_noise_std": 0.0,
+            "formation_radius": float(rng.uniform(*cfg.physical_radius)),
+            "spawn_size": float(rng.uniform(*cfg.transient_spawn)),
+        }
+        episode = Episode(n, int(rng.integers(2**31 - 1)), {}, kwargs)
+        return record_episode(
+            "formation", episode, steps=cfg.transient_steps, source="formation_errors"
+        )
+
     def _flocking(self, n: int) -> EpisodeRecord:
         cfg, rng = self.cfg, self.rng
         options = {
@@ -138,6 +177,8 @@ class WindowMixture:
         rng = self.rng
         n = int(rng.choice(list(self.physical)))
         self.physical[n][int(rng.integers(len(self.physical[n])))] = self._physical(n)
+        n = int(rng.choice(list(self.transient)))
+        self.transient[n][int(rng.integers(len(self.transient[n])))] = self._transient(n)
         n = int(rng.choice(list(self.flocking)))
         self.flocking[n][int(rng.integers(len(self.flocking[n])))] = self._flocking(n)
 
@@ -161,7 +202,8 @@ class WindowMixture:
         if cfg.refresh_every and self.batches % cfg.refresh_every == 0:
             self._refresh()
         w = np.asarray(cfg.weights, dtype=float)
-        source = ("physical", "flocking", "gaussian")[int(rng.choice(3, p=w / w.sum()))]
+        names = ("physical", "transient", "flocking", "gaussian")
+        source = names[int(rng.choice(len(names), p=w / w.sum()))]
         if source == "physical":
             n = int(rng.choice(list(self.physical)))
             stride = int(rng.choice(cfg.physical_strides))
@@ -169,6 +211,12 @@ class WindowMixture:
             frames = max(3, int(steps) // stride)
             first = cfg.physical_burn_in
             states, target = self._cut(self.physical[n], batch, frames, stride, first)
+        elif source == "transient":
+            n = int(rng.choice(list(self.transient)))
+            stride = int(rng.choice(cfg.transient_strides))
+            frames = int(rng.integers(cfg.transient_window[0], cfg.transient_window[1] + 1))
+            frames = min(frames, (cfg.transient_steps + 1 - 1) // stride + 1)
+            states, target = self._cut(self.transient[n], batch, frames, stride, 0)
         elif source == "flocking":
             n = int(rng.choice(list(self.flocking)))
             stride = int(rng.choice(cfg.flocking_strides))

@@ -151,14 +151,18 @@ class Episode:
 
     def __iter__(self) -> Iterator[tuple[int, F64, F64, F64]]:
         """Yield ``(step, states (n, d, 4), window-mean true graph (n, n), positions (n, 2))``
-        at the end of every window (the policy is the env's consensus controller)."""
+        at the end of every window (the policy is the env's consensus controller). The states'
+        position columns are formation errors ``q − c``, exactly what `swarmgraph evaluate`'s
+        physical protocol feeds the identifiers; columns 2–3 are velocities (m/s)."""
         import envs
 
         cfg, policy = self.cfg, envs.FormationPolicy()
+        slots = self.env.formation_targets()[:, None, :]
         for t in range(1, self.steps + 1):
             self.win.step(policy(self.env))
             if t >= cfg.burn_in + cfg.window and not (t - cfg.burn_in) % cfg.window:
                 states, true_adj = self.win.window()
+                states[..., :2] -= slots
                 yield t, states, true_adj, self.env.joint_state()[:, :2]
         self.env.close()
 

@@ -86,11 +86,11 @@ def data_description(cfg: MixtureConfig) -> str:
         f"p {cfg.physical_p}, k_p {cfg.physical_stiffness}, k_d {cfg.physical_damping}, "
         f"noise {cfg.physical_noise} m/s², windows {cfg.physical_window} steps at strides "
         f"{list(cfg.physical_strides)}, formation errors); "
-        f"{w[1]:.0%} flocking with persistent outages (FlockingEnv, n in "
+        f"{w[2]:.0%} flocking with persistent outages (FlockingEnv, n in "
         f"{list(cfg.flocking_robots)}, {cfg.flocking_episodes} pooled episodes per n, "
         f"{cfg.flocking_outages} of the pairs down, windows {cfg.flocking_window} frames at "
         f"strides {list(cfg.flocking_strides)}); "
-        f"{w[2]:.0%} Gaussian sampler (n {cfg.gaussian_robots}, p {cfg.gaussian_p}, "
+        f"{w[3]:.0%} Gaussian sampler (n {cfg.gaussian_robots}, p {cfg.gaussian_p}, "
         f"{cfg.gaussian_samples} samples, σ = {cfg.gaussian_sigma}); pools refreshed one "
         f"episode per source every {cfg.refresh_every} updates"
     )
