@@ -130,6 +130,23 @@ class IdentifierConfig:
     the first call per dtype compiles for tens of seconds) or in the C++ kernel ("cpp"; full
     solver only, built once on first use; the kNN solver then runs its eager loop)."""
 
+    @classmethod
+    def from_dict(cls, raw: dict[str, object], *, source: str = "config") -> IdentifierConfig:
+        """Rebuild a config from :func:`dataclasses.asdict` output (as checkpoints store it):
+        lists become tuples and the ``motion`` dict a :class:`MotionConfig`.
+
+        Raises:
+            ValueError: for a key that is not a field (naming ``source``).
+        """
+        data = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()}
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"{source} has unknown identifier_config keys {sorted(unknown)}")
+        if isinstance(data.get("motion"), dict):
+            data["motion"] = MotionConfig(**data["motion"])  # type: ignore[arg-type]
+        return cls(**data)  # type: ignore[arg-type]
+
     def __post_init__(self) -> None:
         """Check every field and the combinations; store numbers as Python numbers.
 

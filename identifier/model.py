@@ -286,16 +286,9 @@ class GraphIdentifier(nn.Module):
         from identifier.checkpoint import load_checkpoint
 
         ckpt = load_checkpoint(path)
-        raw = dict(ckpt["identifier_config"])
-        for key, val in raw.items():  # tuples become lists in some serialisations
-            if isinstance(val, list):
-                raw[key] = tuple(val)
-        names = {f.name for f in dataclasses.fields(IdentifierConfig)}
-        unknown = set(raw) - names
-        if unknown:
-            raise ValueError(f"checkpoint {path} has unknown identifier_config keys {unknown}")
-        if isinstance(raw.get("motion"), dict):
-            raw["motion"] = MotionConfig(**raw["motion"])
-        model = cls(IdentifierConfig(**raw))
+        config = IdentifierConfig.from_dict(
+            dict(ckpt["identifier_config"]), source=f"checkpoint {path}"
+        )
+        model = cls(config)
         model.load_state_dict(ckpt["model"])
         return model

@@ -92,5 +92,4 @@ def test_presets_and_shipped_checkpoints_are_valid() -> None:
     for preset in ("flocking", "formation", "paper_formation", "paper_flocking"):
         getattr(IdentifierConfig, preset)()
     for path in sorted(Path(__file__).resolve().parents[1].glob("checkpoints/*.pt")):
-        raw = dict(load_checkpoint(path)["identifier_config"])
-        IdentifierConfig(**raw)
+        IdentifierConfig.from_dict(dict(load_checkpoint(path)["identifier_config"]))
