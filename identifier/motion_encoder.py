@@ -4,8 +4,9 @@ Blocks (each pair feature is symmetrised as ``F_ij + F_ji`` and ``|F_ij − F_ji
 
 1. **fixed statistics** (no parameters, :mod:`identifier.motion`, :mod:`identifier.precision`):
    t-statistics of the global acceleration regression (second differences on every position and
-   the own velocity) and of its first-order variant; the spectral-precision scores; window-mean
-   and minimum distances in units of the window's nearest-neighbour distance;
+   the own velocity) and of its first-order variant, per direction and pooled (t_ij + t_ji); the
+   spectral-precision scores; window-mean and minimum distances in units of the window's
+   nearest-neighbour distance;
 2. **learned local regression**: robot i's acceleration regressed on one learned message per
    candidate, ``g(r_ij)Δx_ij + h(r_ij)Δv_ij``, for its k nearest robots, with message functions
    g, h of the distance learned end to end (the law's shape, e.g. flocking's bump-weighted
@@ -72,7 +73,7 @@ def pair_feature_count(cfg: MotionConfig) -> int:
     """Width of the pair network's input for ``cfg``."""
     width = CONTEXT
     if cfg.use_global:
-        width += 4  # acceleration and velocity regressions, each symmetrised
+        width += 6  # acceleration and velocity regressions, each symmetrised, + pooled
     if cfg.use_local:
         messages = cfg.basis if cfg.basis > 0 else 2
         width += 2 * messages + 1  # t-statistics symmetrised + candidate count
@@ -316,6 +317,9 @@ class MotionEncoder(nn.Module):
                 vel_t = velocity_regression(x64).tstat
                 stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(x.dtype)
                 parts.append(_symmetric(_slog(stacked)))
+                # the pooled evidence of both equations, t_ij + t_ji, before any squashing
+                pooled = stacked + stacked.transpose(1, 2)
+                parts.append(_slog(pooled))
                 global_r2 = fit.r2.mean(-1).to(x.dtype)
             if cfg.use_precision:
                 q = normalized_scores(spectral_precision(x)).to(x.dtype)
