@@ -98,7 +98,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     ckpt = args.checkpoint
-    for cand in ("checkpoints/formation.pt", "runs/monitor-formation/checkpoint.pt"):
+    for cand in ("checkpoints/motion.pt", "checkpoints/formation.pt"):
         ckpt = ckpt or (cand if Path(cand).is_file() else None)
     started = time.perf_counter()
     rows = []

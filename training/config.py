@@ -369,8 +369,9 @@ class MonitorConfig:
     identifier: Literal["least-squares", "learned"] = "least-squares"
     """least-squares: couplings of the nominal links by least squares on the consensus law;
     learned: a GraphIdentifier checkpoint (``checkpoint``)."""
-    checkpoint: str = "checkpoints/formation.pt"
-    """The learned identifier's checkpoint (identifier = learned only)."""
+    checkpoint: str = "checkpoints/motion.pt"
+    """The learned identifier's checkpoint (identifier = learned only): the motion-aware
+    model, fed formation errors as the physical evaluation protocol feeds them."""
     ridge: float = 1e-6
     """Least squares: Tikhonov weight relative to the normal matrix's mean diagonal."""
     collapse_ratio: float = 0.3
