@@ -132,3 +132,46 @@ def auprc(adj_hat: torch.Tensor, adj: torch.Tensor, true_threshold: float = 0.0)
     rec_prev = torch.cummax(shifted, dim=-1).values
     ap = torch.where(last, (rec - rec_prev) * prec, torch.zeros_like(prec)).sum(-1)
     return _out(ap, squeeze)
+
+
+SUMMARY = ("mae", "l1_sum", "l1_sum_empty", "f1", "f1_at_k", "auroc", "auprc")
+"""The metrics of :func:`summary`, in order."""
+
+
+def summary(
+    adj_hat: torch.Tensor,
+    adj: torch.Tensor,
+    *,
+    threshold: float,
+    names: tuple[str, ...] = SUMMARY,
+) -> dict[str, torch.Tensor]:
+    """Every metric of a batch of identified graphs, with one definition of a true edge.
+
+    A true edge is a pair with ``w > threshold``. The ranking metrics (``auroc``, ``auprc``,
+    ``f1_at_k``) rank the raw scores ŵ against those edges; ``f1`` also thresholds the
+    prediction at ``threshold``; ``mae`` and ``l1_sum`` compare weights; ``l1_sum_empty`` is
+    the ``l1_sum`` of predicting no edge at all, the reference every method must beat.
+
+    Args:
+        adj_hat: (B, n, n) or (n, n) identified weights.
+        adj: the same shape, ground-truth weights.
+        threshold: the edge threshold on truth (and, for ``f1``, on the prediction).
+        names: which of :data:`SUMMARY` to compute.
+
+    Returns:
+        name -> (B,) values (NaN where a metric is undefined, e.g. AUROC of an edgeless graph).
+    """
+    threshold = _threshold("threshold", threshold)
+    unknown = set(names) - set(SUMMARY)
+    if unknown:
+        raise ValueError(f"names must be among {SUMMARY}, got {sorted(unknown)}")
+    compute = {
+        "mae": lambda: mae(adj_hat, adj),
+        "l1_sum": lambda: l1_sum(adj_hat, adj),
+        "l1_sum_empty": lambda: l1_sum(torch.zeros_like(adj), adj),
+        "f1": lambda: f1(adj_hat, adj, threshold=threshold),
+        "f1_at_k": lambda: f1_at_k(adj_hat, adj, true_threshold=threshold),
+        "auroc": lambda: auroc(adj_hat, adj, true_threshold=threshold),
+        "auprc": lambda: auprc(adj_hat, adj, true_threshold=threshold),
+    }
+    return {name: compute[name]() for name in names}

@@ -52,13 +52,20 @@ def _tensors(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
     return [(prefix, obj)]
 
 
+def _unrooted(obj: Any, tmp: Path) -> Any:
+    """``obj`` with the probe's temporary folder (which differs per side) written ``<tmp>``."""
+    return json.loads(json.dumps(obj, default=str).replace(str(tmp), "<tmp>"))
+
+
 def _checkpoint(path: Path) -> dict[str, str]:
     """Digests of a checkpoint's weights, training state and configs (metadata excluded)."""
     data = torch.load(path, map_location="cpu", weights_only=True)
     out = {}
-    for key in ("model", "train_model", "optimizer", "progress", "solver_state", "run_config"):
+    for key in ("model", "train_model", "optimizer", "progress", "solver_state"):
         if key in data:
             out[key] = _digest(*[x for kv in _tensors(data[key]) for x in kv])
+    if "run_config" in data:
+        out["run_config"] = _digest(_unrooted(data["run_config"], path.parent.parent))
     out["identifier_config"] = json.dumps(data["identifier_config"], sort_keys=True)
     return out
 
@@ -179,7 +186,8 @@ def check_train(tmp: Path) -> dict[str, str]:
         for key, value in _checkpoint(run / "checkpoint.pt").items():
             out[f"{env}/{key}"] = value
         out[f"{env}/metrics"] = _rows(run / "metrics.jsonl")
-        out[f"{env}/config.json"] = _digest(json.loads((run / "config.json").read_text()))
+        config = json.loads((run / "config.json").read_text())
+        out[f"{env}/config.json"] = _digest(_unrooted(config, tmp))
     return out
 
 
@@ -189,7 +197,7 @@ def _dataset(path: Path) -> dict[str, str]:
     for chunk in meta["chunks"]:
         with np.load(path / chunk["file"]) as z:
             arrays += [z["states"], z["adj"]]
-    keep = {k: v for k, v in meta.items() if k not in ("package_version",)}
+    keep = _unrooted({k: v for k, v in meta.items() if k != "package_version"}, path.parent)
     return {"arrays": _digest(*arrays), "metadata": _digest(keep)}
 
 

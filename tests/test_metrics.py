@@ -72,3 +72,25 @@ def test_threshold_free_metrics_with_ties_batched() -> None:
         s, t = edge_vector(scores[b]), edge_vector(truth[b]) > 0
         assert roc[b].item() == pytest.approx(_brute_auroc(s, t))
         assert ap[b].item() == pytest.approx(_brute_ap(s, t))
+
+
+def test_summary_has_one_true_edge_convention() -> None:
+    """Every metric of the summary calls a pair a true edge iff w > threshold: a weighted
+    target, its binary mask and the mask times the weights rank and count alike."""
+    gen = torch.Generator().manual_seed(3)
+    target = to_adjacency(torch.rand(3, 15, generator=gen, dtype=torch.float64), 6)
+    pred = to_adjacency(torch.rand(3, 15, generator=gen, dtype=torch.float64), 6)
+    thr = 0.4
+    binary = (target > thr).double()
+    out = metrics.summary(pred, target, threshold=thr)
+    assert tuple(out) == metrics.SUMMARY
+    for name, fn in (("auroc", metrics.auroc), ("auprc", metrics.auprc),
+                     ("f1_at_k", metrics.f1_at_k)):  # fmt: skip
+        assert torch.equal(out[name], fn(pred, binary))
+        assert torch.equal(out[name], fn(pred, binary * target))
+    assert torch.equal(out["f1"], metrics.f1(pred, target, threshold=thr))
+    assert torch.equal(out["l1_sum_empty"], edge_vector(target).sum(-1))
+    picked = metrics.summary(pred, target, threshold=thr, names=("auroc", "mae"))
+    assert list(picked) == ["auroc", "mae"]
+    with pytest.raises(ValueError, match=r"names must be among .*got \['mse'\]"):
+        metrics.summary(pred, target, threshold=thr, names=("mse",))

@@ -69,19 +69,9 @@ class ProtocolResult:
 
 
 def score(pred: torch.Tensor, target: torch.Tensor, threshold: float) -> dict[str, np.ndarray]:
-    """Per-window metrics: (B, n, n) prediction and target -> metric -> (B,) values.
-
-    Truth edges are ``w > threshold`` for the ranking metrics; ``f1`` thresholds both graphs.
-    """
-    truth = (target > threshold).to(target.dtype)
-    out = {
-        "mae": metrics.mae(pred, target),
-        "l1_sum": metrics.l1_sum(pred, target),
-        "auroc": metrics.auroc(pred, truth),
-        "auprc": metrics.auprc(pred, truth),
-        "f1_at_k": metrics.f1_at_k(pred, truth),
-        "f1": metrics.f1(pred, target, threshold=threshold),
-    }
+    """Per-window :data:`METRICS` of :func:`identifier.metrics.summary` (true edge:
+    ``w > threshold``): (B, n, n) prediction and target -> metric -> (B,) float64 values."""
+    out = metrics.summary(pred, target, threshold=threshold, names=METRICS)
     return {k: v.double().numpy() for k, v in out.items()}
 
 

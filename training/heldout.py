@@ -72,6 +72,10 @@ def build_heldout(
     return batches
 
 
+HELDOUT = ("mae", "l1_sum", "f1", "f1_at_k", "auroc", "l1_sum_empty")
+"""The held-out metrics (:func:`identifier.metrics.summary`), in the order they are logged."""
+
+
 @torch.no_grad()
 def evaluate(
     model: GraphIdentifier, batches: list[WindowBatch], *, threshold: float
@@ -79,9 +83,9 @@ def evaluate(
     """Held-out metrics, averaged over every window of every batch.
 
     Returns:
-        mae, l1_sum, f1 (at ``threshold``), f1_at_k (F1@|E|), auroc, and l1_sum_empty,
-        the l1_sum of predicting no edge at all: a model that does not beat it has not
-        identified anything.
+        :data:`HELDOUT` of :func:`identifier.metrics.summary` (true edge: ``w > threshold``),
+        each the mean of its finite values; ``l1_sum_empty`` is the l1_sum of predicting no
+        edge at all: a model that does not beat it has not identified anything.
     """
     model.eval()
     param = next(model.parameters())
@@ -90,16 +94,7 @@ def evaluate(
     for batch in batches:
         states = batch.states.to(param)
         target = batch.target.to(param)
-        adj_hat = model(states)
-        truth = (target > threshold).to(target.dtype) * target
-        values = {
-            "mae": metrics.mae(adj_hat, target),
-            "l1_sum": metrics.l1_sum(adj_hat, target),
-            "f1": metrics.f1(adj_hat, target, threshold=threshold),
-            "f1_at_k": metrics.f1_at_k(adj_hat, truth),
-            "auroc": metrics.auroc(adj_hat, truth),
-            "l1_sum_empty": metrics.l1_sum(torch.zeros_like(target), target),
-        }
+        values = metrics.summary(model(states), target, threshold=threshold, names=HELDOUT)
         for key, value in values.items():
             finite = value[torch.isfinite(value)]  # AUROC is undefined for an edgeless window
             sums[key] = sums.get(key, 0.0) + float(finite.sum())

@@ -70,9 +70,8 @@ def _score(
     values = []
     for cell in cells:
         pred = method(cell.states)
-        truth = (cell.target > threshold).to(cell.target.dtype)
-        fn = metrics.auroc if metric == "auroc" else metrics.f1_at_k
-        v = fn(pred, truth).double().numpy()
+        v = metrics.summary(pred, cell.target, threshold=threshold, names=(metric,))[metric]
+        v = v.double().numpy()
         values.extend(v[np.isfinite(v)].tolist())
     return float(np.mean(values)) if values else -math.inf
 
