@@ -21,9 +21,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from training.config import MonitorConfig
-from training.monitor import Identify, LinkMonitor, NominalLeastSquares, learned_identifier
-from training.monitor_run import Episode, MonitorResult, detection_metrics
+from training.monitor import (
+    Identify,
+    LinkMonitor,
+    MonitorConfig,
+    MonitoredEpisode,
+    MonitorResult,
+    NominalLeastSquares,
+    detection_metrics,
+    learned_identifier,
+)
 
 RATIOS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 CONFIRMS = (1, 2)
@@ -32,7 +39,7 @@ BASELINES = ("population", "link")
 
 def rollout(cfg: MonitorConfig, checkpoint: str | None) -> dict[str, MonitorResult]:
     """One episode; the raw weights of every identifier per window (thresholds applied later)."""
-    ep = Episode(cfg)
+    ep = MonitoredEpisode(cfg)
     idents: dict[str, Identify] = {
         "least-squares": NominalLeastSquares(ep.nominal, ep.env.dt, ridge=cfg.ridge)
     }

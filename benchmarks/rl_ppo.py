@@ -1,6 +1,6 @@
 """PPO (stable-baselines3) on FlockingEnv: learning curves over seeds against reference returns.
 
-The recipe of docs/rl.md: k FlockingEnv copies of n robots in :class:`training.sb3_vec.
+The recipe of docs/rl.md: k FlockingEnv copies of n robots in :class:`training.rl.sb3_vec.
 SwarmSB3VecEnv` (one shared policy, every robot an SB3 "env"), ``VecNormalize`` on observations
 and rewards, PPO with the hyper-parameters below. Every ``--eval-every`` agent-steps the
 deterministic policy is evaluated on ``--eval-episodes`` held-out episodes (seeds 10 000 + i,
@@ -27,7 +27,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
-from training.rl_recipe import EnvFactory, make_sb3_vec_env, per_robot_returns, reference_returns
+from training.rl.recipe import EnvFactory, make_sb3_vec_env, per_robot_returns, reference_returns
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"

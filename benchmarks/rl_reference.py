@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from training.rl_recipe import EnvFactory, reference_returns
+from training.rl.recipe import EnvFactory, reference_returns
 
 RESULTS = Path(__file__).parent / "results" / "rl_reference.md"
 

@@ -3,7 +3,7 @@
 Both step k FlockingEnv copies of n robots as one SB3 ``VecEnv`` of k·n agents, from the same
 pre-drawn action arrays, interleaved round by round in one process (so machine load hits both
 alike): SuperSuit's ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), k, num_cpus=0,
-base_class="stable_baselines3")`` and :class:`training.sb3_vec.SwarmSB3VecEnv` (on
+base_class="stable_baselines3")`` and :class:`training.rl.sb3_vec.SwarmSB3VecEnv` (on
 :class:`envs.SwarmVectorEnv`). The raw env (one FlockingEnv stepped from dicts, the loop the
 PettingZoo docs show) is timed alongside as a reference. Two action kinds: ``box`` draws
 uniformly from the action Box (±20 m/s²: many contacts), ``policy`` draws N(0, 1) m/s² per
@@ -29,7 +29,7 @@ import numpy as np
 import supersuit as ss
 
 import envs
-from training.sb3_vec import SwarmSB3VecEnv
+from training.rl.sb3_vec import SwarmSB3VecEnv
 
 RESULTS = Path(__file__).parent / "results" / "rl_vec_env.md"
 CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}

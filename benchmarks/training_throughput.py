@@ -28,12 +28,11 @@ import torch
 import envs
 import identifier.model
 from identifier.encoder import TrajectoryEncoder
-from training.config import EpisodeConfig, OfflineConfig, OnlineConfig, RecordConfig
-from training.heldout import draw_team, make_env
-from training.offline import train_offline
-from training.online import train_online
-from training.record import record
-from training.runtime import episode_rng
+from training.core.runtime import episode_rng
+from training.offline import OfflineConfig, train_offline
+from training.online import OnlineConfig, train_online
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig, Team, draw_team
 
 RESULTS = Path(__file__).resolve().parent / "results" / "training_throughput.md"
 
@@ -76,12 +75,10 @@ def online(steps: int, tmp: Path) -> dict[str, float]:
         (identifier.model, "solve_graph", "solver forward"),
         (torch.Tensor, "backward", "backward"),
         (torch.optim.Adam, "step", "optimiser"),
-        (__import__("training.online", fromlist=["_Loop"])._Loop, "run", "loop"),
-        (__import__("training.online", fromlist=["evaluate"]), "evaluate", "final eval"),
     ]
     with _timed(totals, patches):
-        train_online(cfg)
-    loop = totals.pop("loop") - totals.pop("final eval")
+        result = train_online(cfg)
+    loop = result.seconds["loop"]  # the training loop without its held-out evaluation
     totals["rest"] = loop - sum(totals.values())
     out = {"updates_per_s": steps / loop, "loop_s": loop}
     out.update({f"frac {k}": v / loop for k, v in totals.items()})
@@ -89,25 +86,22 @@ def online(steps: int, tmp: Path) -> dict[str, float]:
 
 
 def env_only(steps: int) -> float:
-    """Env steps/s of the same team of envs with no identifier: the in-run baseline."""
+    """Env steps/s of the same team of envs with no identifier: the in-run baseline (the
+    online loop's `training.windows.Team`, its windows cut and nothing else)."""
     cfg = OnlineConfig()
+    team = Team(cfg.env, length=cfg.window, target=cfg.target, max_cycles=cfg.episodes.max_cycles)
     done, t0 = 0, time.perf_counter()
     episode = 0
     while done < steps:
-        team = draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, episode), cfg.envs_per_update)
-        pairs = [make_env(cfg.env, e.n_robots, cfg.episodes.max_cycles) for e in team]
-        wins = []
-        for (env, _), e in zip(pairs, team, strict=True):
-            win = envs.TrajectoryWindow(env, length=cfg.window)
-            win.reset(seed=e.seed, options=e.options)
-            wins.append(win)
-        while wins[0].agents and done < steps:
-            for (env, policy), win in zip(pairs, wins, strict=True):
-                win.step(policy(env))
-                if win.ready:
-                    win.window()
+        team.start(draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, episode),
+                             cfg.envs_per_update))  # fmt: skip
+        while team.running and done < steps:
+            team.step()
+            if team.ready:
+                team.windows()
             done += 1
         episode += 1
+    team.close()
     return steps / (time.perf_counter() - t0)
 
 

@@ -1,6 +1,6 @@
 """``SwarmVectorEnv``: k swarm envs stepped as one batch of agents (numpy only, no torch).
 
-The batched core behind the stable-baselines3 adapter (:mod:`training.sb3_vec`) and usable on
+The batched core behind the stable-baselines3 adapter (:mod:`training.rl.sb3_vec`) and usable on
 its own. Env j contributes its n_j robots as rows ``offsets[j] : offsets[j + 1]`` of every
 batched array, so ``num_agents = Σ n_j`` rows in all (the "envs" of SB3's per-agent view).
 Episodes that end are reset at once (auto-reset): the step that ends an episode returns the new

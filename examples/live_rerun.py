@@ -16,8 +16,7 @@ from collections.abc import Sequence
 
 import torch
 
-from training.config import OnlineConfig
-from training.online import summary, train_online
+from training.online import OnlineConfig, summary, train_online
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -22,8 +22,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
 from identifier import GraphIdentifier
-from training.rl_identify import BatchIdentifier, IdentifyCallback
-from training.rl_recipe import EnvFactory, make_sb3_vec_env, per_robot_returns, reference_returns
+from training.rl.identify import BatchIdentifier, IdentifyCallback
+from training.rl.recipe import EnvFactory, make_sb3_vec_env, per_robot_returns, reference_returns
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "flocking.pt"
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 
 from identifier.checkpoint import checksum, load_checkpoint
-from training.runtime import atomic_write
+from training.core.runtime import atomic_write
 
 
 def add_checksum(path: Path) -> bool:

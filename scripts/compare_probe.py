@@ -241,10 +241,11 @@ def check_gaussian(tmp: Path) -> dict[str, str]:
     out = {}
     for recipe in ("ours", "paper"):
         path = tmp / f"{recipe}.pt"
+        sizes = ["--n-range", "5", "7"] if recipe == "ours" else []  # paper: n = 50 always
         _gaussian(
-            ["--recipe", recipe, "--steps", "3", "--samples", "150", "--n-range", "5", "7",
-             "--paper-train-iterations", "1", "--out", str(path)], tmp,
-        )  # fmt: skip
+            ["--recipe", recipe, "--steps", "3", "--samples", "150", *sizes, "--out", str(path)],
+            tmp,
+        )
         for key, value in _checkpoint(path).items():
             out[f"{recipe}/{key}"] = value
     return out

@@ -27,9 +27,15 @@ import numpy as np
 import torch
 
 from identifier import GraphIdentifier, IdentifierConfig, baselines, metrics
-from training.config import EvaluateConfig
-from training.motion_train import MotionTrainConfig, train_motion
-from training.protocols import Cell, flocking_cells, formation_cells, outage_cells, physical_cells
+from training.evaluation import EvaluateConfig
+from training.evaluation.protocols import (
+    Cell,
+    flocking_cells,
+    formation_cells,
+    outage_cells,
+    physical_cells,
+)
+from training.motion import MotionTrainConfig, train_motion
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

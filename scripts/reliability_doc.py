@@ -23,7 +23,7 @@ import reliability_measure as measure  # noqa: E402
 import test_crash_resume  # noqa: E402
 from test_bad_input import CASES  # noqa: E402
 
-from training.runtime import MIN_FREE_BYTES  # noqa: E402
+from training.core.runtime import MIN_FREE_BYTES  # noqa: E402
 
 COMMAND = ".venv/bin/python scripts/reliability_doc.py"
 LINK_FAULTS = ROOT / "benchmarks" / "results" / "link_faults.md"

@@ -19,7 +19,7 @@ import torch
 import envs
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import load_checkpoint, save_checkpoint
-from training.metrics_log import MetricsLog
+from training.core.metrics_log import MetricsLog
 
 
 def _seconds(call: object) -> tuple[float, str]:

@@ -17,9 +17,9 @@ from pathlib import Path
 import torch
 from rerun.experimental import ViewerClient
 
-from training.config import EpisodeConfig, OnlineConfig
-from training.online import train_online
-from training.rerun_logger import rerun_executable
+from training.online import OnlineConfig, train_online
+from training.viewer import rerun_executable
+from training.windows import EpisodeConfig
 
 
 def main() -> None:

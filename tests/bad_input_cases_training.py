@@ -18,13 +18,14 @@ from bad_input_cases import Case
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import load_checkpoint, save_checkpoint
 from training import cli
-from training.config import EpisodeConfig, EvalConfig, OfflineConfig, OnlineConfig, RecordConfig
-from training.dataset import DatasetWriter, open_dataset
-from training.offline import train_offline
-from training.online import train_online
-from training.record import record
-from training.rerun_logger import RerunLogger
-from training.runtime import RunDirError, RunLock
+from training.core.dataset import open_dataset
+from training.core.dataset_writer import DatasetWriter
+from training.core.runtime import RunDirError, RunLock
+from training.offline import OfflineConfig, train_offline
+from training.online import EvalConfig, OnlineConfig, train_online
+from training.record import RecordConfig, record
+from training.viewer import RerunLogger
+from training.windows import EpisodeConfig
 
 TINY = {
     "steps": 2,

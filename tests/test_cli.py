@@ -78,6 +78,9 @@ VALUES = {
     "identifier.pre_layers": (["2", "8", "2"], (2, 8, 2)),
     "identifier.post_layers": (["2", "8", "2"], (2, 8, 2)),
     "identifier.head_layers": (["1", "4", "1"], (1, 4, 1)),
+    # train-gaussian's default identifier (IdentifierConfig.formation()) has 4 features.
+    "train-gaussian:identifier.pre_layers": (["2", "8", "4"], (2, 8, 4)),
+    "train-gaussian:identifier.post_layers": (["4", "8", "4"], (4, 8, 4)),
 }
 
 
@@ -91,7 +94,9 @@ def _cases() -> Iterator[tuple[str, str, Any, Any]]:
 def test_every_field_parses(
     command: str, path: str, kind: Any, default: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    tokens, expected = VALUES.get(path) or _other_value(kind, default)
+    tokens, expected = (
+        VALUES.get(f"{command}:{path}") or VALUES.get(path) or _other_value(kind, default)
+    )
     flag = "--" + path.replace("_", "-")
     if kind is bool:
         head, _, last = flag.rpartition(".")

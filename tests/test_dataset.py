@@ -10,10 +10,10 @@ from typing import IO
 import numpy as np
 import pytest
 
-import training.dataset as dataset_mod
-from training.config import EpisodeConfig, RecordConfig
-from training.dataset import FORMAT, FORMAT_VERSION, METADATA_NAME, Dataset, open_dataset
-from training.record import generate, record
+import training.core.dataset as dataset_mod
+from training.core.dataset import FORMAT, FORMAT_VERSION, METADATA_NAME, Dataset, open_dataset
+from training.record import RecordConfig, generate, record
+from training.windows import EpisodeConfig
 
 
 def tiny_record(tmp_path: Path, **overrides: object) -> RecordConfig:

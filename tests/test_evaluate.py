@@ -11,9 +11,8 @@ import torch
 
 import envs
 from identifier import GraphIdentifier, metrics
-from training.config import EvaluateConfig
-from training.evaluate import run
-from training.protocols import flocking_episode
+from training.evaluation import EvaluateConfig, run
+from training.evaluation.protocols import flocking_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOCKING = ROOT / "checkpoints" / "flocking.pt"
@@ -142,7 +141,7 @@ def test_shipped_checkpoints_load() -> None:
 
 
 def test_shipped_flocking_checkpoint_f1_on_fresh_episode() -> None:
-    """F1 ≥ 0.9 (threshold 0.1 on truth and prediction, as training.heldout.evaluate)."""
+    """F1 ≥ 0.9 (threshold 0.1 on truth and prediction, as training.online.heldout.evaluate)."""
     model = GraphIdentifier.from_checkpoint(FLOCKING).eval()
     options = {"desired_distance": 0.7, "comm_radius": 1.2, "spawn_size": 5.0}
     states, adjs = flocking_episode(options, 30, 150, 10, seed=20_251_213)

@@ -1,4 +1,4 @@
-"""training.gaussian_train (the formation-sampler training) and train_step's item weights."""
+"""training.gaussian (the formation-sampler training) and train_step's item weights."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import torch
 
 import envs
 from identifier import GraphIdentifier, IdentifierConfig, metrics
-from training.gaussian_train import GaussianTrainConfig, train_gaussian
-from training.step import train_step
+from training.core.step import train_step
+from training.gaussian import GaussianTrainConfig, train_gaussian
 
 SMALL = dataclasses.replace(
     IdentifierConfig.formation(),

@@ -10,11 +10,11 @@ import pytest
 from test_record_safety import _cfg
 from test_run_dirs import tiny
 
-from training.dataset import open_dataset
-from training.metrics_log import MetricsLog
+from training.core.dataset import open_dataset
+from training.core.metrics_log import MetricsLog
+from training.core.runtime import RunDirError, RunLock
 from training.online import train_online
 from training.record import record
-from training.runtime import RunDirError, RunLock
 
 
 def test_a_planted_metrics_symlink_is_replaced_never_followed(tmp_path: Path) -> None:

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import training.metrics_log as metrics_log
-from training.metrics_log import MetricsLog
+import training.core.metrics_log as metrics_log
+from training.core.metrics_log import MetricsLog
 
 ROWS = 660
 

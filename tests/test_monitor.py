@@ -11,10 +11,16 @@ import numpy as np
 import pytest
 import rerun.chunk as rc
 
-from training.config import MonitorConfig
-from training.monitor import LinkMonitor, NominalLeastSquares
-from training.monitor_run import Episode, MonitorResult, detection_metrics, run_monitor
-from training.rerun_logger import RerunLogger
+from training.monitor import (
+    LinkMonitor,
+    MonitorConfig,
+    MonitoredEpisode,
+    MonitorResult,
+    NominalLeastSquares,
+    detection_metrics,
+    run_monitor,
+)
+from training.viewer import RerunLogger
 
 # Small, stiff formation: 8 robots, k_p = 5, k_d = 1 (relative coupling error ≈ 0.1 per window).
 CFG = MonitorConfig(
@@ -26,7 +32,7 @@ START = CFG.burn_in + 3 * CFG.window + 100  # inside window 4
 
 
 def _outage() -> list[tuple[int, int, int, int]]:
-    i, j = Episode(CFG).links[LINK]
+    i, j = MonitoredEpisode(CFG).links[LINK]
     return [(int(j), int(i), START, START + 5 * CFG.window)]  # (j, i): order must not matter
 
 
@@ -102,7 +108,7 @@ def test_asymmetric_nominal_graph() -> None:
 
 def test_bad_config() -> None:
     with pytest.raises(ValueError, match="windows"):
-        Episode(dataclasses.replace(CFG, windows=5))
+        MonitoredEpisode(dataclasses.replace(CFG, windows=5))
 
 
 def test_recording_holds_alarm_edges_at_the_alarm_window(faulty) -> None:

@@ -16,16 +16,17 @@ import pytest
 import torch
 
 from identifier import GraphIdentifier, IdentifierConfig
-from training.config import EpisodeConfig, OfflineConfig, RecordConfig
-from training.dataset import open_dataset
+from training.core.dataset import open_dataset
+from training.core.model import seeded_model
 from training.offline import (
-    _build_model,
+    OfflineConfig,
     epoch_plan,
     heldout_split,
     parameter_digest,
     train_offline,
 )
-from training.record import record
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,7 +73,7 @@ def _rows(run_dir: Path, split: str) -> list[dict]:
 
 def test_tiny_offline_run_learns(tmp_path: Path, tiny_dataset: Path) -> None:
     cfg = tiny_config(tmp_path, tiny_dataset)
-    initial = _build_model(cfg, torch.device("cpu")).state_dict()
+    initial = seeded_model(cfg.identifier, cfg.seed).state_dict()
     result = train_offline(cfg)
     train = _rows(result.run_dir, "train")
     assert [r["step"] for r in train] == list(range(1, 7))
@@ -108,7 +109,7 @@ def test_resume_equals_uninterrupted(
 ) -> None:
     # 7 steps cross an epoch boundary (3 minibatches per epoch); the run dies right after
     # its step-4 checkpoint and resumes mid-epoch (a resumed run keeps its --steps).
-    import training.offline as offline
+    import training.offline.run as offline
 
     straight = train_offline(tiny_config(tmp_path / "a", tiny_dataset, steps=7))
     save = offline.save_training_state
@@ -142,7 +143,7 @@ def test_bad_config_is_a_clear_error(tmp_path: Path, tiny_dataset: Path) -> None
 
 SCRIPT = """
 import os, sys, torch
-from training.config import OfflineConfig
+from training.offline import OfflineConfig
 from training.offline import parameter_digest, train_offline
 from identifier import IdentifierConfig
 torch.set_num_threads(1)
@@ -173,7 +174,7 @@ def test_two_process_replicas_stay_identical(tmp_path: Path, tiny_dataset: Path)
     assert digests[0] == digests[1]
     run_dir = tmp_path / "ddp"
     ckpt = GraphIdentifier.from_checkpoint(run_dir / "checkpoint.pt")
-    initial = _build_model(tiny_config(tmp_path, tiny_dataset), torch.device("cpu")).state_dict()
+    initial = seeded_model(tiny_config(tmp_path, tiny_dataset).identifier, 0).state_dict()
     assert any(not torch.equal(initial[k], v) for k, v in ckpt.state_dict().items())
     assert parameter_digest(ckpt) == digests[0]
     assert [r["step"] for r in _rows(run_dir, "train")] == [1, 2, 3, 4]  # rank 0 writes once
@@ -196,7 +197,7 @@ def test_cli_record_then_train_offline(tmp_path: Path) -> None:
     assert "updates: 2" in proc.stdout
     assert (tmp_path / "runs" / "cli" / "checkpoint.pt").is_file()
     help_out = subprocess.run(
-        [sys.executable, "-m", "training.offline", "--help"],
+        [*run, "train-offline", "--help"],
         capture_output=True,
         text=True,
         cwd=ROOT,

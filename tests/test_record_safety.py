@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from training.config import EpisodeConfig, RecordConfig
-from training.dataset import METADATA_NAME, ChunkInfo, open_dataset
-from training.dataset_files import CHUNK_FIELDS
-from training.record import record
+from training.core.dataset import METADATA_NAME, ChunkInfo, open_dataset
+from training.core.dataset_files import CHUNK_FIELDS
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 
 def _cfg(out: Path, **kw: object) -> RecordConfig:

@@ -19,7 +19,7 @@ import psutil
 import pytest
 import rerun.chunk as rc
 
-from training.rerun_logger import NullLogger, RerunLogger
+from training.viewer import NullLogger, RerunLogger
 
 RERUN_CLI = pathlib.Path(sys.executable).parent / "rerun"
 THRESHOLD = 0.05

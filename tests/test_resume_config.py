@@ -11,8 +11,7 @@ import pytest
 from test_run_dirs import _rows, tiny
 
 from identifier import IdentifierConfig
-from training.config import OnlineConfig
-from training.online import train_online
+from training.online import OnlineConfig, train_online
 
 
 class _Crash(Exception):
@@ -21,7 +20,7 @@ class _Crash(Exception):
 
 def _cut_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **kw: object) -> Path:
     """A 6-update run that dies right after its step-2 checkpoint."""
-    import training.online as online
+    import training.online.loop as online
 
     save = online.save_training_state
 

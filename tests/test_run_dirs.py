@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 
 from identifier import IdentifierConfig
-from training.config import EpisodeConfig, EvalConfig, OfflineConfig, OnlineConfig, RecordConfig
-from training.offline import train_offline
-from training.online import train_online
-from training.record import record
-from training.runtime import RunLock
+from training.core.runtime import RunLock
+from training.offline import OfflineConfig, train_offline
+from training.online import EvalConfig, OnlineConfig, train_online
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 
 def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
@@ -84,7 +84,7 @@ class _Killed(Exception):
 def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import training.online as online
+    import training.online.loop as online
 
     straight = train_online(tiny(tmp_path / "a"))
 

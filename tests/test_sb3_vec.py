@@ -1,4 +1,4 @@
-"""training.sb3_vec / rl_identify: the SB3 VecEnv contract, seeding, truncation, identification."""
+"""training.rl: the SB3 VecEnv contract, seeding, truncation, identification from infos."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import envs
 from identifier import GraphIdentifier
-from training.rl_identify import BatchIdentifier, IdentifyCallback, windows_from_infos
-from training.rl_recipe import EnvFactory, make_sb3_vec_env
-from training.sb3_vec import SwarmSB3VecEnv
+from training.rl.identify import BatchIdentifier, IdentifyCallback, windows_from_infos
+from training.rl.recipe import EnvFactory, make_sb3_vec_env
+from training.rl.sb3_vec import SwarmSB3VecEnv
 
 CHECKPOINT = Path(__file__).resolve().parents[1] / "checkpoints" / "flocking.pt"
 

@@ -14,7 +14,7 @@ import torch
 
 from identifier import GraphIdentifier
 from identifier.checkpoint import load_checkpoint
-from training import runtime
+from training.core import runtime
 
 
 class _Payload:
@@ -50,9 +50,9 @@ def test_a_whole_module_pickle_like_the_authors_ships_is_refused(tmp_path: Path)
 
 
 def test_a_pickled_dataset_chunk_is_refused_and_runs_nothing(tmp_path: Path) -> None:
-    from training.config import EpisodeConfig, RecordConfig
-    from training.dataset import open_dataset
-    from training.record import record
+    from training.core.dataset import open_dataset
+    from training.record import RecordConfig, record
+    from training.windows import EpisodeConfig
 
     cfg = RecordConfig(
         source="gaussian",
@@ -98,9 +98,9 @@ def test_output_files_respect_the_umask(tmp_path: Path, umask: int) -> None:
     from test_run_dirs import tiny
 
     from identifier.checkpoint import save_checkpoint
-    from training.config import EpisodeConfig, RecordConfig
     from training.online import train_online
-    from training.record import record
+    from training.record import RecordConfig, record
+    from training.windows import EpisodeConfig
 
     old = os.umask(umask)
     try:

@@ -108,8 +108,8 @@ def test_offline_training_stops_at_a_signal_and_resumes_exactly(
 ) -> None:
     from test_run_dirs import _offline, _rows
 
-    import training.offline as offline
-    from training.runtime import Interrupted
+    import training.offline.run as offline
+    from training.core.runtime import Interrupted
 
     straight = offline.train_offline(_offline(tmp_path / "a", steps=6, eval_every=2))
     step, calls = offline.train_step, [0]
@@ -135,7 +135,7 @@ def test_offline_training_stops_at_a_signal_and_resumes_exactly(
 def test_a_diverged_run_ends_in_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import training.online as online
+    import training.online.loop as online
     from training import cli
 
     def diverges(*args: object, **kw: object) -> None:

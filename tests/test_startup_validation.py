@@ -10,10 +10,10 @@ import pytest
 from test_run_dirs import _offline, _rows, tiny
 
 from identifier import IdentifierConfig
-from training.config import EpisodeConfig, EvalConfig, OnlineConfig, RecordConfig
 from training.offline import train_offline
-from training.online import train_online
-from training.record import record
+from training.online import EvalConfig, OnlineConfig, train_online
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 EPISODES = EpisodeConfig(n_robots=(5,), max_cycles=20)
 

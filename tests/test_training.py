@@ -15,12 +15,12 @@ import torch
 
 import envs
 from identifier import GraphIdentifier, IdentifierConfig
-from training.checkpointing import load_training_state
-from training.config import EpisodeConfig, EvalConfig, OnlineConfig
-from training.heldout import draw_episode, draw_team
-from training.online import build_model, parameter_average, train_online
-from training.rerun_logger import rerun_executable
-from training.runtime import episode_rng
+from training.core.checkpointing import load_training_state
+from training.core.model import parameter_average, seeded_model
+from training.core.runtime import episode_rng
+from training.online import EvalConfig, OnlineConfig, train_online
+from training.viewer import rerun_executable
+from training.windows import EpisodeConfig, draw_episode, draw_team
 
 ENTITIES = {
     "/world/robots",
@@ -64,7 +64,7 @@ def _rows(run_dir: Path, split: str) -> list[dict]:
 
 def test_tiny_run_learns_something(tmp_path: Path) -> None:
     cfg = tiny_config(tmp_path)
-    initial = build_model(cfg, torch.device("cpu")).state_dict()
+    initial = seeded_model(cfg.identifier, cfg.seed).state_dict()
     result = train_online(cfg)
     train = _rows(result.run_dir, "train")
     assert [r["step"] for r in train] == list(range(1, 7))
@@ -108,7 +108,7 @@ def test_recording_holds_every_entity_and_the_model_output(tmp_path: Path) -> No
 
     # Reproduce step S by hand: θ and the warm start after S−1 updates, window S.
     cfg = tiny_config(tmp_path)
-    model = build_model(cfg, torch.device("cpu"))
+    model = seeded_model(cfg.identifier, cfg.seed)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     average = parameter_average(model)
     _, solver_state, _ = load_training_state(before.run_dir, model, optimizer, average)
@@ -163,7 +163,7 @@ class _Crash(Exception):
 
 def test_resume_equals_uninterrupted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A run that dies right after its step-3 checkpoint, resumed, equals a straight run."""
-    import training.online as online
+    import training.online.loop as online
 
     straight = train_online(tiny_config(tmp_path / "straight", rerun="none"))
     save = online.save_training_state

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from training.blueprint import VIEW_NAMES
-from training.rerun_logger import RerunLogger, rerun_executable
+from training.viewer import RerunLogger, rerun_executable
+from training.viewer.blueprint import VIEW_NAMES
 
 pytestmark = pytest.mark.viewer
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import envs
-from training.mixture import MixtureConfig, WindowMixture
+from training.motion.mixture import MixtureConfig, WindowMixture
 from training.windows import (
     Episode,
     episode_windows,

@@ -1,31 +1,65 @@
-"""The `swarmgraph` console script: one entry point, one subcommand per job.
+"""The `swarmgraph` console script: the table of jobs, one subcommand each (:data:`JOBS`).
 
-argv is parsed here and nowhere else; library code takes config objects.
+argv is parsed here and nowhere else; library code takes config objects. A job starts in its
+``training/<job>/run.py`` (``main(cfg) -> str``), beside its ``config.py``.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 import tyro
 
-from .config import EvaluateConfig, MonitorConfig, OfflineConfig, OnlineConfig, RecordConfig
-from .motion_train import MotionTrainConfig
-from .runtime import Interrupted, RunDirError, raise_interrupt
+from training.core.runtime import Interrupted, RunDirError, raise_interrupt
+from training.evaluation.config import EvaluateConfig
+from training.gaussian.config import GaussianTrainConfig
+from training.monitor.config import MonitorConfig
+from training.motion.config import MotionTrainConfig
+from training.offline.config import OfflineConfig
+from training.online.config import OnlineConfig
+from training.record.config import RecordConfig
 
-SUBCOMMANDS: dict[str, Callable[..., Any]] = {
-    "train": OnlineConfig,
-    "record": RecordConfig,
-    "train-offline": OfflineConfig,
-    "train-motion": MotionTrainConfig,
-    "evaluate": EvaluateConfig,
-    "monitor": MonitorConfig,
+__all__ = ["JOBS", "SUBCOMMANDS", "Job", "main", "parse"]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One ``swarmgraph`` subcommand: its config (every field a flag) and where it starts.
+
+    Attributes:
+        config: the job's frozen config dataclass (``training/<job>/config.py``).
+        run: ``"module:function"`` taking the parsed config and returning the lines to print
+            (``training/<job>/run.py``; imported only when the job runs).
+    """
+
+    config: type
+    run: str
+
+    def start(self, cfg: object) -> str:
+        """Import the runner and run ``cfg``; the lines to print."""
+        module, _, name = self.run.partition(":")
+        return str(getattr(importlib.import_module(module), name)(cfg))
+
+
+JOBS: dict[str, Job] = {
+    "train": Job(OnlineConfig, "training.online.run:main"),
+    "record": Job(RecordConfig, "training.record.run:main"),
+    "train-offline": Job(OfflineConfig, "training.offline.run:main"),
+    "train-gaussian": Job(GaussianTrainConfig, "training.gaussian.run:main"),
+    "train-motion": Job(MotionTrainConfig, "training.motion.run:main"),
+    "evaluate": Job(EvaluateConfig, "training.evaluation.run:main"),
+    "monitor": Job(MonitorConfig, "training.monitor.run:main"),
 }
+"""Every job of the project, by subcommand name: where each one starts."""
+
+SUBCOMMANDS: dict[str, Callable[..., Any]] = {name: job.config for name, job in JOBS.items()}
 """Subcommand name -> its frozen config dataclass (each field is a flag)."""
 
 
@@ -44,7 +78,7 @@ def main(args: Sequence[str] | None = None) -> None:
 
     A refused input ends in one line on stderr and exit status 2 (``SWARMGRAPH_TRACEBACK=1``
     shows the traceback); SIGINT or SIGTERM in one line and status 130 or 143 (training
-    checkpoints at the interrupt; see `training.runtime.Interrupted`).
+    checkpoints at the interrupt; see `training.core.runtime.Interrupted`).
     """
     cfg = parse(args)
     torch.set_num_threads(1)  # small models: one thread is much faster on 2 cores
@@ -78,44 +112,12 @@ def main(args: Sequence[str] | None = None) -> None:
 
 
 def _run(cfg: object) -> None:
-    if isinstance(cfg, OnlineConfig):
-        from .online import summary, train_online
-
-        print(summary(train_online(cfg)))
-        return
-    if isinstance(cfg, RecordConfig):
-        from .record import record
-        from .record import summary as record_summary
-
-        print(record_summary(record(cfg)))
-        return
-    if isinstance(cfg, OfflineConfig):
-        from .offline import summary as offline_summary
-        from .offline import train_offline
-
-        result = train_offline(cfg)
-        if result.rank == 0:
-            print(offline_summary(result))
-        return
-    if isinstance(cfg, MotionTrainConfig):
-        from .motion_train import summary as motion_summary
-        from .motion_train import train_motion
-
-        train_motion(cfg)
-        print(motion_summary(cfg))
-        return
-    if isinstance(cfg, EvaluateConfig):
-        from .evaluate import run as run_evaluate
-        from .evaluate import summary as evaluate_summary
-
-        print(evaluate_summary(run_evaluate(cfg), cfg))
-        return
-    if isinstance(cfg, MonitorConfig):
-        from .monitor_run import main as run_monitor_cli
-
-        print(run_monitor_cli(cfg))
-        return
-    raise AssertionError(f"no runner for {type(cfg).__name__}")  # pragma: no cover
+    job = next((j for j in JOBS.values() if type(cfg) is j.config), None)
+    if job is None:  # pragma: no cover
+        raise AssertionError(f"no job for {type(cfg).__name__}")
+    text = job.start(cfg)
+    if text:  # train-offline prints on rank 0 only
+        print(text)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,120 @@
+"""The one parameter update, shared by every training job."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch.nn import functional as F
+
+from identifier import GraphIdentifier, SolverState
+from identifier.losses import paper_loss
+from identifier.model import Identification
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What one update produced (all tensors detached).
+
+    Attributes:
+        loss: mean (weighted) paper loss over the batch, before the update.
+        adj_hat: (B, n, n) identified adjacency, before the update.
+        alpha: (B,) solver α predicted by the encoder.
+        beta: (B,) solver β predicted by the encoder.
+        iterations: (B,) solver iterations used.
+        solver_state: the solver's final dual state, for warm-starting the next window.
+    """
+
+    loss: float
+    adj_hat: torch.Tensor
+    alpha: torch.Tensor
+    beta: torch.Tensor
+    iterations: torch.Tensor
+    solver_state: SolverState | None
+
+
+def pair_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(B, n, n) pair logits and target weights -> (B,) mean binary cross-entropy over the
+    off-diagonal pairs, the target weights (clipped to [0, 1]) as soft labels."""
+    n = logits.shape[-1]
+    off = 1.0 - torch.eye(n, dtype=logits.dtype, device=logits.device)
+    labels = target.to(logits.dtype).clamp(0.0, 1.0)
+    bce = F.binary_cross_entropy_with_logits(logits, labels, reduction="none")
+    return (bce * off).sum((1, 2)) / (n * (n - 1))
+
+
+def _loss(
+    out: Identification,
+    target: torch.Tensor,
+    item_weights: torch.Tensor | None,
+    aux_weight: float,
+) -> torch.Tensor:
+    """The (weighted) mean paper loss, plus ``aux_weight`` × the pair-logit term."""
+    per_item = paper_loss(out.adj, target)
+    if item_weights is not None:
+        if item_weights.shape != per_item.shape:
+            raise ValueError(
+                f"item_weights must have shape {tuple(per_item.shape)}, "
+                f"got {tuple(item_weights.shape)}"
+            )
+        per_item = per_item * item_weights.to(per_item)
+    loss = per_item.mean()
+    if aux_weight > 0 and out.logits is not None:
+        loss = loss + aux_weight * pair_bce(out.logits, target).mean()
+    return loss
+
+
+def train_step(
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    states: torch.Tensor,
+    target: torch.Tensor,
+    *,
+    solver_state: SolverState | None = None,
+    grad_clip: float = 0.0,
+    after_backward: Callable[[], None] | None = None,
+    item_weights: torch.Tensor | None = None,
+    aux_weight: float = 0.0,
+) -> StepOutput:
+    """Identify ``states``, score against ``target`` with the paper's loss, take one step.
+
+    Args:
+        model: the identifier being trained.
+        optimizer: its optimiser.
+        states: (B, n, d, s) trajectory windows, metres.
+        target: (B, n, n) ground-truth weighted adjacency.
+        solver_state: optional warm start from the previous window (same n and B).
+        grad_clip: clip the global gradient norm to this value (0 disables).
+        after_backward: called after ``loss.backward()`` and before clipping, e.g. to
+            all-reduce gradients across data-parallel processes (offline training).
+        item_weights: optional (B,) weights of the items' losses (e.g. 1/|E| to score each
+            graph relative to the empty graph); the loss is then ``mean(weights · loss)``.
+        aux_weight: weight of an auxiliary ranking term for models with pair logits (the motion
+            encoder): the mean binary cross-entropy of the logits against the target weights
+            (clipped to [0, 1]) over the off-diagonal pairs. 0 (default): the paper loss alone.
+
+    Raises:
+        FloatingPointError: if the loss is not finite; the parameters are left untouched.
+    """
+    model.train()
+    optimizer.zero_grad(set_to_none=True)
+    out = model.identify(states, state=solver_state)
+    loss = _loss(out, target, item_weights, aux_weight)
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"non-finite training loss {loss.item()!r}; update skipped")
+    loss.backward()
+    if after_backward is not None:
+        after_backward()
+    if grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+    optimizer.step()
+    state = out.solver_state
+    return StepOutput(
+        loss=float(loss.detach()),
+        adj_hat=out.adj.detach(),
+        alpha=out.alpha.detach(),
+        beta=out.beta.detach(),
+        iterations=state.iterations.detach() if state is not None else torch.zeros(0),
+        solver_state=state,
+    )

@@ -1,0 +1,125 @@
+"""`swarmgraph train-motion`: train the motion-aware identifier on the seeded training mix.
+
+Windows come from :class:`training.motion.mixture.WindowMixture` (physical formation, flocking
+with persistent link outages, the paper's Gaussian sampler); every update is one batch of one
+source through :func:`training.core.step.train_step` with the relative paper loss (each graph's
+loss divided by its edge count, so every graph counts alike) plus the pair-logit ranking term.
+The checkpoint (atomic, every ``checkpoint_every`` updates and at the end) carries the run's
+provenance: seed, command line, commit and a description of the data, all written by this code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from identifier import GraphIdentifier
+from identifier.checkpoint import save_checkpoint
+from identifier.motion_encoder import MotionEncoder
+from training.core.model import seeded_model
+from training.core.provenance import provenance
+from training.core.step import train_step
+from training.motion.config import MotionTrainConfig, check_motion
+from training.motion.mixture import MixtureConfig, WindowMixture
+
+__all__ = ["data_description", "main", "summary", "train_motion", "warm_start"]
+
+
+def data_description(cfg: MixtureConfig) -> str:
+    """The training mix in words, generated from its config."""
+    w = np.asarray(cfg.weights, dtype=float)
+    w = w / w.sum()
+    return (
+        f"{w[0]:.0%} physical formation (FormationEnv, n in {list(cfg.physical_robots)}, "
+        f"{cfg.physical_episodes} pooled episodes per n of {cfg.physical_steps} steps, "
+        f"p {cfg.physical_p}, k_p {cfg.physical_stiffness}, k_d {cfg.physical_damping}, "
+        f"noise {cfg.physical_noise} m/s², windows {cfg.physical_window} steps at strides "
+        f"{list(cfg.physical_strides)}, formation errors); "
+        f"{w[2]:.0%} flocking with persistent outages (FlockingEnv, n in "
+        f"{list(cfg.flocking_robots)}, {cfg.flocking_episodes} pooled episodes per n, "
+        f"{cfg.flocking_outages} of the pairs down, windows {cfg.flocking_window} frames at "
+        f"strides {list(cfg.flocking_strides)}); "
+        f"{w[3]:.0%} Gaussian sampler (n {cfg.gaussian_robots}, p {cfg.gaussian_p}, "
+        f"{cfg.gaussian_samples} samples, σ = {cfg.gaussian_sigma}); pools refreshed one "
+        f"episode per source every {cfg.refresh_every} updates"
+    )
+
+
+@torch.no_grad()
+def warm_start(model: GraphIdentifier, mixture: WindowMixture, batches: int, size: int) -> float:
+    """Fit the pair network's read-out on the pairs of ``batches`` batches of the mix (every
+    pair i < j, the target weight as a soft label); returns the fitted cross-entropy."""
+    encoder = model.encoder
+    if not isinstance(encoder, MotionEncoder):
+        raise ValueError("warm_start needs a motion-aware identifier")
+    feats, labels = [], []
+    for _ in range(batches):
+        _, states, target = mixture.sample(size)
+        f = encoder.features(torch.from_numpy(states).float())
+        n = f.shape[1]
+        i, j = torch.triu_indices(n, n, 1)
+        feats.append(f[:, i, j].reshape(-1, f.shape[-1]))
+        labels.append(torch.from_numpy(target).float()[:, i, j].reshape(-1).clamp(0.0, 1.0))
+    return encoder.pairs.fit_linear_readout(torch.cat(feats), torch.cat(labels))
+
+
+def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict) -> None:
+    config = json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
+    save_checkpoint(cfg.out, model, **meta, steps_done=step, train_config=config)
+
+
+def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
+    """Train as configured, write ``cfg.out`` and return the model."""
+    check_motion(cfg)
+    model = seeded_model(cfg.identifier, cfg.seed, init=cfg.init)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    mixture = WindowMixture(
+        cfg.mixture, np.random.default_rng(np.random.SeedSequence([cfg.seed, 9]))
+    )
+    meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
+    if cfg.warm_batches and cfg.init is None:
+        warm_start(model, mixture, cfg.warm_batches, cfg.batch_size)
+    log_path = Path(f"{cfg.out}.log.jsonl")
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    history: dict[str, list[float]] = {}
+    start = time.perf_counter()
+    with log_path.open("w") as log, tqdm(total=cfg.steps, disable=not cfg.progress) as bar:
+        for step in range(cfg.steps):
+            for group in optimizer.param_groups:
+                group["lr"] = cfg.lr_at(step)
+            source, states, target = mixture.sample(cfg.batch_size)
+            x, y = torch.from_numpy(states).float(), torch.from_numpy(target).float()
+            edges = (y > 0).sum(dim=(1, 2)) / 2
+            out = train_step(
+                model, optimizer, x, y, grad_clip=cfg.grad_clip,
+                item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
+            )  # fmt: skip
+            history.setdefault(source, []).append(out.loss)
+            bar.update(1)
+            if (step + 1) % cfg.log_every == 0:
+                row = {k: float(np.mean(v[-cfg.log_every :])) for k, v in history.items()}
+                row.update(step=step + 1, seconds=time.perf_counter() - start)
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+                bar.set_postfix({k: f"{v:.3g}" for k, v in row.items() if k in history})
+            if (step + 1) % cfg.checkpoint_every == 0:
+                _save(model, cfg, step + 1, meta)
+    _save(model, cfg, cfg.steps, meta)
+    return model.eval()
+
+
+def summary(cfg: MotionTrainConfig) -> str:
+    """The lines `swarmgraph train-motion` prints when it ends."""
+    return f"checkpoint: {cfg.out}\ntraining log: {cfg.out}.log.jsonl"
+
+
+def main(cfg: MotionTrainConfig) -> str:
+    """`swarmgraph train-motion`: train; the lines to print."""
+    train_motion(cfg)
+    return summary(cfg)

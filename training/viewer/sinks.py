@@ -1,0 +1,196 @@
+"""Where a run's Rerun stream goes: the sink spec, the stream, a loopback viewer server.
+
+A spec is checked (:func:`check_spec`) before any work; :func:`open_sink` opens the stream (a
+file, a running viewer, or a web viewer served by the bundled ``rerun`` executable, run as a
+subprocess bound to 127.0.0.1).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import pathlib
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.parse
+from dataclasses import dataclass
+from typing import Any
+
+import rerun as rr
+
+__all__ = [
+    "VALID_SPECS",
+    "Sink",
+    "SinkUnavailable",
+    "check_spec",
+    "is_listening",
+    "open_sink",
+    "rerun_executable",
+    "start_loopback_server",
+    "stop_server",
+]
+
+VALID_SPECS = ("save", "save:PATH", "serve", "serve:GRPC_PORT", "connect:URL", "none")
+
+
+def check_spec(spec: object) -> tuple[str, str]:
+    """Split a sink spec into (kind, argument); ValueError listing the valid forms.
+
+    A ``serve`` port must be in 1..65535 (0 would pick a port nobody can be told about).
+    """
+    kind, _, arg = spec.partition(":") if isinstance(spec, str) else ("", "", "")
+    ok = (kind == "none" and not arg) or kind == "save" or (kind == "connect" and bool(arg))
+    ok = ok or (kind == "serve" and (not arg or (arg.isdigit() and 1 <= int(arg) <= 65535)))
+    if not ok:
+        raise ValueError(f"invalid Rerun sink spec {spec!r}; valid forms: {', '.join(VALID_SPECS)}")
+    return kind, arg
+
+
+def _host_port(url: str) -> tuple[str, int]:
+    parsed = urllib.parse.urlsplit(url)
+    if parsed.hostname is None:
+        raise ValueError(f"cannot find host in Rerun URL {url!r}")
+    return parsed.hostname, parsed.port or (443 if parsed.scheme.endswith("https") else 80)
+
+
+def is_listening(url: str, timeout_s: float = 0.5) -> bool:
+    try:
+        host, port = _host_port(url)
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+def _free_port(preferred: int) -> int:
+    """``preferred`` if it is free on 127.0.0.1, else a free ephemeral port."""
+    for port in (preferred, 0):
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return int(s.getsockname()[1])
+    raise OSError("no free port on 127.0.0.1")
+
+
+def rerun_executable() -> str:
+    """The native ``rerun`` binary shipped in the wheel (one process, unlike the launcher)."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = pathlib.Path(spec.origin).parent / "rerun"
+        if exe.is_file():
+            return str(exe)
+    found = shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("the rerun CLI is not installed")
+    return found
+
+
+_PDEATHSIG_EXEC = """
+import ctypes, os, signal, sys
+ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+if os.getppid() != int(sys.argv[1]):
+    sys.exit(0)  # the parent died before the line above
+os.execv(sys.argv[2], sys.argv[2:])
+"""
+
+
+def _dies_with_us(cmd: list[str]) -> list[str]:
+    """``cmd`` wrapped so that the kernel sends it SIGTERM when this process dies.
+
+    On Linux a tiny launcher sets ``PR_SET_PDEATHSIG`` and then execs ``cmd`` (same pid),
+    so a trainer killed by SIGKILL does not leave its viewer server holding the ports;
+    elsewhere ``cmd`` is returned unchanged (a clean exit still stops the server).
+    """
+    if not sys.platform.startswith("linux"):
+        return cmd
+    return [sys.executable, "-c", _PDEATHSIG_EXEC, str(os.getpid()), *cmd]
+
+
+def start_loopback_server(
+    grpc_port: int | None, timeout_s: float = 15.0
+) -> tuple[subprocess.Popen[bytes], str, str]:
+    """Start ``rerun --serve-web --bind 127.0.0.1``; return (process, gRPC URL, viewer URL).
+
+    Rerun's Python ``serve_grpc``/``serve_web_viewer`` bind 0.0.0.0 with no way to change
+    it, so the bundled CLI is run as a subprocess instead, listening on loopback only.
+    """
+    grpc_port = _free_port(9876) if grpc_port is None else grpc_port
+    web_port = _free_port(9090)
+    cmd = [rerun_executable(), "--serve-web", "--bind", "127.0.0.1"]
+    cmd += ["--port", str(grpc_port), "--web-viewer-port", str(web_port)]
+    proc = subprocess.Popen(
+        _dies_with_us(cmd), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+    deadline = time.monotonic() + timeout_s
+    while not (is_listening(grpc_url, 0.2) and is_listening(f"http://127.0.0.1:{web_port}", 0.2)):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            stop_server(proc)
+            raise RuntimeError(f"rerun server did not start: {' '.join(cmd)}")
+        time.sleep(0.05)
+    viewer_url = f"http://127.0.0.1:{web_port}/?url=" + urllib.parse.quote(grpc_url, safe="")
+    return proc, grpc_url, viewer_url
+
+
+def stop_server(proc: subprocess.Popen[bytes]) -> None:
+    proc.terminate()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=5)
+
+
+class SinkUnavailable(RuntimeError):
+    """A ``connect`` or ``serve`` sink that cannot be reached or started."""
+
+
+@dataclass
+class Sink:
+    """An open Rerun stream and what it writes to."""
+
+    rec: rr.RecordingStream
+    path: pathlib.Path | None = None
+    """The .rrd file of a ``save`` sink."""
+    viewer_url: str | None = None
+    """The web viewer's address of a ``serve`` sink."""
+    server: subprocess.Popen[bytes] | None = None
+    """The ``serve`` sink's viewer server."""
+
+
+def open_sink(
+    spec: str, *, run_dir: pathlib.Path, recording_id: str, application_id: str, blueprint: Any
+) -> Sink:
+    """Open the stream of a ``save``, ``connect`` or ``serve`` spec (see :func:`check_spec`).
+
+    Raises:
+        SinkUnavailable: ``connect`` finds nothing listening, or ``serve`` fails (its server
+            is stopped first).
+    """
+    kind, arg = check_spec(spec)
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    if kind == "save":
+        path = pathlib.Path(arg) if arg else pathlib.Path(run_dir) / "recording.rrd"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(path, default_blueprint=blueprint)
+        return Sink(rec, path=path)
+    server = None
+    try:
+        if kind == "connect":
+            if not is_listening(arg):
+                raise ConnectionError(f"no viewer listening at {arg}")
+            rec.connect_grpc(arg, default_blueprint=blueprint)
+            return Sink(rec)
+        server, grpc_url, viewer_url = start_loopback_server(int(arg) if arg else None)
+        rec.connect_grpc(grpc_url, default_blueprint=blueprint)
+        print(f"Rerun web viewer: {viewer_url}  (gRPC {grpc_url}, loopback only)")
+        return Sink(rec, viewer_url=viewer_url, server=server)
+    except Exception as exc:
+        if server is not None:
+            stop_server(server)
+        raise SinkUnavailable(f"{type(exc).__name__}: {exc}") from exc
