@@ -38,6 +38,14 @@ def test_output_is_a_graph() -> None:
     assert (torch.diagonal(adj, dim1=1, dim2=2) == 0).all()
 
 
+@pytest.mark.parametrize(("n", "d"), [(2, 12), (3, 3), (70, 8)])
+def test_any_team_size_and_short_windows(n: int, d: int) -> None:
+    """Two robots, three frames, or more robots than local candidates: still a graph."""
+    adj = _model()(_windows(1, n, d))
+    assert adj.shape == (1, n, n) and torch.isfinite(adj).all()
+    assert torch.allclose(adj, adj.transpose(1, 2))
+
+
 def test_permutation_equivariant() -> None:
     model, x = _model(), _windows(2, 10, 25)
     perm = torch.randperm(10, generator=torch.Generator().manual_seed(3))
