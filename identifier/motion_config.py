@@ -34,6 +34,10 @@ class MotionConfig:
     linear in them; the global regressions always use every frame)."""
     local_ridge: float = 1e-3
     """Tikhonov weight of the local regression (on its normalised Gram matrix)."""
+    prior_weight: float = 1.0
+    """Fixed (not learned) weight of the acceleration regression's pooled evidence
+    ``slog(t_ij + t_ji)`` in the pair logit; the pair network learns corrections on top, so
+    windows unlike the training mix fall back to the regression's ranking (0: no prior)."""
     hidden: int = 64
     """Width of the pair network."""
     node_rounds: int = 1
@@ -59,6 +63,15 @@ class MotionConfig:
         ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
         if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
             raise ValueError(f"motion.local_ridge must be a finite float > 0, got {ridge!r}")
+        weight = self.prior_weight
+        ok = isinstance(weight, int | float) and not isinstance(weight, bool)
+        if not ok or not math.isfinite(float(weight)) or weight < 0:
+            raise ValueError(f"motion.prior_weight must be a finite float >= 0, got {weight!r}")
+        if weight > 0 and not self.use_global:
+            raise ValueError(
+                f"motion.prior_weight = {weight} does nothing with use_global = False; set "
+                "prior_weight = 0"
+            )
         for name in ("use_global", "use_local", "use_precision", "use_distance"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")

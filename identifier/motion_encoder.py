@@ -14,7 +14,9 @@ Blocks (each pair feature is symmetrised as ``F_ij + F_ji`` and ``|F_ij − F_ji
    that neighbour's motion actually enters i's acceleration;
 3. **pair network**: an MLP on the pair features and window context (frames, robots, motion
    smoothness), with rounds of pair → robot → pair aggregation (a learned prior over graphs);
-   its logit s_ij gives Algorithm 1's input ``Y_ij = exp(−s_ij)`` and two heads give α, β.
+   its logit plus a fixed prior (the acceleration regression's pooled evidence, so an unfamiliar
+   window falls back to the regression's ranking) is s_ij, which gives Algorithm 1's input
+   ``Y_ij = exp(−s_ij)``; two heads give α, β.
 
 The input is positions only, (B, n, d, s), in any units and at any frame spacing: the window is
 standardised first (unit-free), distances enter only as ratios, and accelerations and velocities
@@ -48,6 +50,9 @@ CONTEXT = 6
 """Window context features: log frames, log robots, lag-1 autocorrelation, its log gap to 1,
 and how much of the accelerations the global and the local regressions explain (R²)."""
 
+
+PRIOR_CHANNEL = CONTEXT + 4
+"""Feature channel of the acceleration regression's pooled evidence slog(t_ij + t_ji)."""
 
 DISTANCE_FRAMES = 256
 """Window-mean and minimum distances are taken over at most this many frames (evenly spaced)."""
@@ -245,7 +250,13 @@ class PairNetwork(nn.Module):
 
     @torch.no_grad()
     def fit_linear_readout(
-        self, feats: torch.Tensor, labels: torch.Tensor, *, steps: int = 300, lr: float = 0.05
+        self,
+        feats: torch.Tensor,
+        labels: torch.Tensor,
+        *,
+        offset: torch.Tensor | None = None,
+        steps: int = 300,
+        lr: float = 0.05,
     ) -> float:
         """Set the feature scale from data and fit the linear read-out by logistic regression.
 
@@ -255,6 +266,7 @@ class PairNetwork(nn.Module):
         Args:
             feats: (P, width) pair features (e.g. every pair i < j of some training windows).
             labels: (P,) soft labels in [0, 1].
+            offset: (P,) fixed logits added to the read-out (the encoder's prior), or None.
             steps: full-batch optimisation steps.
             lr: their learning rate.
 
@@ -273,7 +285,8 @@ class PairNetwork(nn.Module):
         with torch.enable_grad():
             for _ in range(steps):
                 opt.zero_grad()
-                loss = F.binary_cross_entropy_with_logits(z @ w + b, labels)
+                logit = z @ w + b if offset is None else z @ w + b + offset
+                loss = F.binary_cross_entropy_with_logits(logit, labels)
                 loss.backward()
                 opt.step()
         self.skip.weight.copy_(w.detach().unsqueeze(0))
@@ -295,6 +308,16 @@ class MotionEncoder(nn.Module):
         self.head_alpha = mlp(head_layers, out_tanh=False, zero_last=True)
         self.head_beta = mlp(head_layers, out_tanh=False, zero_last=True)
         self.head_scale = head_scale
+
+    def prior(self, feats: torch.Tensor) -> torch.Tensor:
+        """(B, n, n, width) features -> (B, n, n) fixed logits: ``prior_weight`` × the acceleration
+        regression's pooled evidence ``slog(t_ij + t_ji)`` (0 without the global regressions).
+
+        Not learned: the pair network learns corrections on top of it, so where a window is
+        unlike the training mix the identifier falls back to the regression's ranking."""
+        if not self.cfg.use_global or self.cfg.prior_weight == 0:
+            return feats.new_zeros(feats.shape[:-1])
+        return self.cfg.prior_weight * feats[..., PRIOR_CHANNEL]
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """(B, n, d, s) positions -> (B, n, n, width) symmetric pair features (unit-free)."""
@@ -367,7 +390,8 @@ class MotionEncoder(nn.Module):
         """
         n = states.shape[1]
         off = offdiag_mask(n, dtype=states.dtype, device=states.device)
-        logits = self.pairs(self.features(states)) * off
+        feats = self.features(states)
+        logits = (self.pairs(feats) + self.prior(feats)) * off
         dist = torch.exp(-logits.clamp(-30.0, 30.0)) * off
         z = torch.log(dist.sum((1, 2)) / (n * (n - 1))).unsqueeze(-1)
         b = self.head_scale

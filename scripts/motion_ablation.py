@@ -37,7 +37,8 @@ from unseen_laws import SIMULATORS  # noqa: E402
 
 VARIANTS: dict[str, dict[str, object]] = {
     "model": {},
-    "− global regressions": {"use_global": False},
+    "− global regressions (and the prior)": {"use_global": False, "prior_weight": 0.0},
+    "− fixed prior (learned combination only)": {"prior_weight": 0.0},
     "− local regression": {"use_local": False, "basis": 0},
     "− spectral precision": {"use_precision": False},
     "− distances": {"use_distance": False},

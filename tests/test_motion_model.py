@@ -130,9 +130,10 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ({"local_ridge": 0.0}, "motion.local_ridge must be a finite float > 0, got 0.0"),
         ({"use_global": 1}, "motion.use_global must be a bool, got 1"),
         ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
+        ({"use_global": False}, "motion.prior_weight = 1.0 does nothing with use_global = False"),
         (
             {"use_global": False, "use_local": False, "use_precision": False,
-             "use_distance": False, "basis": 0},
+             "use_distance": False, "basis": 0, "prior_weight": 0.0},
             "at least one of use_global, use_local, use_precision, use_distance",
         ),
     ],

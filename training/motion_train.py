@@ -131,15 +131,18 @@ def warm_start(model: GraphIdentifier, mixture: WindowMixture, batches: int, siz
     encoder = model.encoder
     if not isinstance(encoder, MotionEncoder):
         raise ValueError("warm_start needs a motion-aware identifier")
-    feats, labels = [], []
+    feats, labels, offsets = [], [], []
     for _ in range(batches):
         _, states, target = mixture.sample(size)
         f = encoder.features(torch.from_numpy(states).float())
         n = f.shape[1]
         i, j = torch.triu_indices(n, n, 1)
         feats.append(f[:, i, j].reshape(-1, f.shape[-1]))
+        offsets.append(encoder.prior(f)[:, i, j].reshape(-1))
         labels.append(torch.from_numpy(target).float()[:, i, j].reshape(-1).clamp(0.0, 1.0))
-    return encoder.pairs.fit_linear_readout(torch.cat(feats), torch.cat(labels))
+    return encoder.pairs.fit_linear_readout(
+        torch.cat(feats), torch.cat(labels), offset=torch.cat(offsets)
+    )
 
 
 def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict) -> None:
