@@ -10,12 +10,21 @@ over the half-vectorisation ``w = vech(W)``; in matrix form that is
 
 ``S`` is never built: ``(Sᵀλ)_ij = λ_i + λ_j`` is a broadcast and ``S w = W 1`` a row sum.
 
-Speed: without autograd the loop runs either eagerly (pre-allocated buffers, ≈4 passes over an
-n² buffer per iteration) or, with ``compiled=True``, as ``torch.compile``'d blocks of
-:data:`~identifier.solver_kernels.BLOCK` iterations that fuse each iteration into one pass over
-``2Y`` (see :mod:`identifier.solver_kernels`), or, with ``compiled="cpp"``, entirely in a C++
-kernel (:mod:`identifier.solver_cpp`; one pass over the upper triangle of ``2Y``). All give the
-same iterates (up to the summation order of the row sums).
+Back-ends (``method``): ``"cpp"`` runs the loop in the native kernels of
+:mod:`identifier.solver_native` (built at install time; one pass over the upper triangle of
+``2Y`` per iteration, and the recorded iterations' forward and backward passes as one autograd
+function); ``"eager"`` runs torch operations on pre-allocated buffers (≈4 passes over an n²
+buffer per iteration); ``"compile"`` runs ``torch.compile``'d blocks of
+:data:`~identifier.solver_kernels.BLOCK` iterations (the recorded iterations stay eager).
+``"auto"`` (the default) is ``"cpp"`` on CPU tensors when the native library is available and
+``"eager"`` otherwise (CUDA tensors, or no compiler: then with one warning). All give the same
+iterates up to the summation order of the row sums.
+
+Stopping test (every back-end): an item stops when its relative KKT residual
+``√(mean_i (d_i/u_i − 1)²)`` is below ``tol``, where ``d`` are the degrees of the graph the
+iteration reads out and ``u_i = α/λ_i`` the degrees the dual point asks for (equal at the
+optimum). It is scale-free, unlike a relative change of λ (whose step ``1/L`` does not follow the
+units of Y), and a node left isolated contributes 1 to the mean of squares.
 
 Gradient flow (``grad_iterations``): with ``None`` every iteration is recorded by autograd (exact
 unrolled gradient; a custom autograd function saves only a bool mask, ≈1 byte per pair per
@@ -29,11 +38,13 @@ next window never backpropagates into the previous one.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Literal, overload
 
 import torch
 
+from identifier import native, solver_native
 from identifier import solver_kernels as K
 from identifier.edges import as_batched, check_finite, check_square, offdiag_mask
 from identifier.solver_state import (
@@ -44,7 +55,11 @@ from identifier.solver_state import (
     start,
 )
 
-__all__ = ["SolverState", "dual_init", "objective", "solve_graph"]
+__all__ = ["METHODS", "Method", "SolverState", "dual_init", "objective", "solve_graph"]
+
+Method = Literal["auto", "cpp", "eager", "compile"]
+METHODS: tuple[str, ...] = ("auto", "cpp", "eager", "compile")
+"""Back-ends of :func:`solve_graph` (module docstring)."""
 
 
 def _check_param(
@@ -125,15 +140,33 @@ def _eager_dense(neg: torch.Tensor, inv2b: torch.Tensor) -> Callable[[torch.Tens
     return degree
 
 
-def _block(
-    compiled: bool | str, neg: torch.Tensor, inv2b: torch.Tensor
-) -> tuple[str, tuple[torch.Tensor, ...]] | None:
-    """The ``block`` argument of :func:`~identifier.solver_state.drive` for ``compiled``."""
-    if compiled == "cpp":
-        return ("cpp", (neg, inv2b))
-    if compiled is True or compiled is False:
-        return ("dense", (neg, inv2b)) if compiled else None
-    raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
+def resolve_method(method: str | None, compiled: bool | str | None, device: torch.device) -> str:
+    """The back-end to run: ``method``, or the deprecated ``compiled`` spelling of it.
+
+    ``compiled=False`` (the old default) means ``"auto"``; ``True`` and ``"cpp"`` mean
+    ``"compile"`` and ``"cpp"`` with a ``DeprecationWarning``.
+    """
+    if compiled is not None and compiled is not False:
+        if compiled is not True and compiled != "cpp":
+            raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
+        if method is not None:
+            raise ValueError(f"pass method or compiled, not both (method={method!r})")
+        method = "compile" if compiled is True else "cpp"
+        warnings.warn(
+            f"solve_graph(compiled={compiled!r}) is deprecated: use method={method!r}",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+    method = "auto" if method is None else method
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "auto":
+        return "cpp" if device.type == "cpu" and native.available() else "eager"
+    if method == "cpp":
+        if device.type != "cpu":
+            raise ValueError(f"method='cpp' runs on CPU tensors, got a tensor on {device}")
+        native.require()
+    return method
 
 
 @overload
@@ -146,7 +179,8 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool | Literal["cpp"] = ...,
+    method: Method | None = ...,
+    compiled: bool | Literal["cpp"] | None = ...,
     return_state: Literal[False] = ...,
 ) -> torch.Tensor: ...
 
@@ -161,7 +195,8 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool | Literal["cpp"] = ...,
+    method: Method | None = ...,
+    compiled: bool | Literal["cpp"] | None = ...,
     return_state: Literal[True],
 ) -> tuple[torch.Tensor, SolverState]: ...
 
@@ -175,7 +210,8 @@ def solve_graph(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    compiled: bool | Literal["cpp"] = False,
+    method: Method | None = None,
+    compiled: bool | Literal["cpp"] | None = None,
     return_state: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, SolverState]:
     """Solve the log-degree graph-learning problem with Algorithm 1, batched and differentiable.
@@ -186,20 +222,20 @@ def solve_graph(
         alpha: scalar or (B,) log-barrier weight α > 0.
         beta: scalar or (B,) ridge weight β > 0 (convention of the module docstring).
         iterations: iteration cap K.
-        tol: per-item stop when ``‖λ_k − λ_{k−1}‖/‖λ_{k−1}‖ < tol``; stopped items freeze.
+        tol: per-item stop when the relative KKT residual (module docstring) is below ``tol``;
+            stopped items freeze. ``converged`` in the state says which items met it.
         state: warm start from a previous :class:`SolverState` (same B and n). It is continued
             exactly (momentum included); call ``state.restart()`` first for a changed problem.
             ``None`` starts from :func:`dual_init`.
         grad_iterations: how many final iterations carry gradient (``None`` = all); see the module
             docstring. Ignored when autograd is off or no input requires grad.
-        compiled: run the no-grad iterations as ``torch.compile``'d fused blocks (one pass over
-            ``2Y`` per iteration; the first call per dtype compiles for seconds; falls back to
-            eager with a warning if compilation fails). Up to ``BLOCK − 1`` surplus iterations
-            are computed and discarded at the end of a call, never applied. ``"cpp"``: run the
-            whole no-grad loop in the C++ kernel of :mod:`identifier.solver_cpp` (built on first
-            use, tens of seconds, cached on disk by torch; same iterates up to the summation
-            order; raises ``RuntimeError`` if it cannot be built). The recorded
-            (``grad_iterations``) tail always runs in torch.
+        method: ``"auto"`` (default), ``"cpp"``, ``"eager"`` or ``"compile"`` (module
+            docstring). ``"cpp"`` raises ``RuntimeError`` where the native library is unavailable
+            and ``ValueError`` for CUDA tensors. ``"compile"`` compiles on its first call per
+            dtype (seconds) and falls back to eager with a warning if compilation fails; up to
+            ``BLOCK − 1`` surplus iterations are computed and discarded, never applied.
+        compiled: deprecated spelling of ``method``: ``False`` = ``"auto"``, ``True`` =
+            ``"compile"``, ``"cpp"`` = ``"cpp"``.
         return_state: also return the :class:`SolverState`.
 
     Returns:
@@ -211,8 +247,8 @@ def solve_graph(
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     if not tol >= 0:
         raise ValueError(f"tol must be >= 0, got {tol}")
+    backend = resolve_method(method, compiled, dist3.device)
     bsz, n = dist3.shape[0], dist3.shape[-1]
-    dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, exactly symmetric
     lip = ((n - 1) / b).unsqueeze(-1)  # (B, 1)
     a1, inv2b = a.unsqueeze(-1), (0.5 / b).unsqueeze(-1)
     tol2 = torch.full((bsz, 1), tol * tol, dtype=dist3.dtype, device=dist3.device)
@@ -220,26 +256,34 @@ def solve_graph(
     needs_grad = torch.is_grad_enabled() and any(
         isinstance(t, torch.Tensor) and t.requires_grad for t in (dist3, a, b)
     )
-    neg = -dist2.detach()
-    neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
+    with torch.no_grad():
+        neg = -(dist3 + dist3.transpose(1, 2))  # −2Y, exactly symmetric
+        neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
     inv2b_c = inv2b.detach()
-    st, iters = drive(
-        st,
-        needs_grad=needs_grad,
-        iterations=iterations,
-        grad_iterations=grad_iterations,
-        degree_nograd=_eager_dense(neg, inv2b_c),
-        degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
-        block=_block(compiled, neg, inv2b_c),
-        alpha=a1,
-        lip=lip,
-        tol2=tol2,
-    )
-    if needs_grad:
-        adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b)
+    if backend == "cpp":
+        st, iters, adj = solver_native.solve_dense(
+            st, neg, dist3, a1, inv2b, lip, tol2, iterations=iterations,
+            grad_iterations=grad_iterations, needs_grad=needs_grad,
+        )  # fmt: skip
     else:
-        with torch.no_grad():
-            adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
+        dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, with autograd
+        st, iters = drive(
+            st,
+            needs_grad=needs_grad,
+            iterations=iterations,
+            grad_iterations=grad_iterations,
+            degree_nograd=_eager_dense(neg, inv2b_c),
+            degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
+            block=("dense", (neg, inv2b_c)) if backend == "compile" else None,
+            alpha=a1,
+            lip=lip,
+            tol2=tol2,
+        )
+        if needs_grad:
+            adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b)
+        else:
+            with torch.no_grad():
+                adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
     if not bool(torch.isfinite(adj.detach()).all()):
         raise FloatingPointError("solve_graph produced a non-finite adjacency")
     adj = adj.squeeze(0) if squeeze else adj

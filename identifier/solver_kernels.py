@@ -42,21 +42,37 @@ class Loop(NamedTuple):
 def dual_step(
     omega: torch.Tensor, lam: torch.Tensor, tau: torch.Tensor, deg: torch.Tensor,
     alpha: torch.Tensor, lip: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
-    """Algorithm 1 lines 3–6 from the degree vector; returns (λ_new, τ_new, ω_new)."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
+    """Algorithm 1 lines 3–6 from the degree vector; returns (λ_new, τ_new, ω_new, u).
+
+    ``u = (v + √(v² + 4αL))/2`` is evaluated as ``2αL/(√(v² + 4αL) − v)`` where ``v ≤ 0`` (no
+    cancellation); it equals ``α/λ_new``, the degrees the dual point asks for (the KKT target).
+    """
     v = deg - lip * omega
-    u = 0.5 * (v + torch.sqrt(v * v + 4.0 * alpha * lip))
+    r = torch.sqrt(v * v + 4.0 * alpha * lip)
+    u = torch.where(v > 0, 0.5 * (v + r), (2.0 * alpha * lip) / (r - v))
     lam_new = omega - (deg - u) / lip
     tau_new = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * tau * tau))
     omega_new = lam_new + ((tau - 1.0) / tau_new) * (lam_new - lam)
-    return lam_new, tau_new, omega_new
+    return lam_new, tau_new, omega_new, u
+
+
+def kkt_small(deg: torch.Tensor, u: torch.Tensor, tol2: torch.Tensor) -> torch.Tensor:
+    """(B, 1) whether the relative KKT residual ``√(mean_i (d_i/u_i − 1)²)`` is below tol.
+
+    At the optimum every node's degree equals ``α/λ_i`` (here ``u_i``), so the residual is
+    scale-free (it does not change when Y, α and β are rescaled together) and a node left isolated
+    contributes 1 to the mean of squares: with ``tol < 1/√n`` "converged" implies no isolated node.
+    """
+    q = deg / u - 1.0
+    return (q * q).mean(-1, keepdim=True) < tol2
 
 
 def update(
     st: Loop, deg: torch.Tensor, alpha: torch.Tensor, lip: torch.Tensor, tol2: torch.Tensor,
     enabled: torch.Tensor | None, freeze: bool,
 ) -> Loop:  # fmt: skip
-    """One masked iteration. Items stop (freeze) when ``‖Δλ‖² < tol²‖λ‖²`` if ``freeze``.
+    """One masked iteration. Items stop (freeze) when :func:`kkt_small` holds, if ``freeze``.
 
     Args:
         st: current loop variables.
@@ -65,9 +81,8 @@ def update(
         enabled: optional 0-d/(B, 1) bool; False makes the step a no-op (tail of a block).
         freeze: stop converged items (no-grad and full unrolling) or keep all running.
     """
-    lam_new, tau_new, omega_new = dual_step(st.omega, st.lam, st.tau, deg, alpha, lip)
-    d = lam_new - st.lam
-    small = (d * d).sum(-1, keepdim=True) < tol2 * (st.lam * st.lam).sum(-1, keepdim=True)
+    lam_new, tau_new, omega_new, u = dual_step(st.omega, st.lam, st.tau, deg, alpha, lip)
+    small = kkt_small(deg, u, tol2)
     upd = st.active if freeze else torch.ones_like(st.active)
     if enabled is not None:
         upd = upd & enabled

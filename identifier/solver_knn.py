@@ -17,9 +17,11 @@ from dataclasses import dataclass
 
 import torch
 
+from identifier import knn_native, solver_native
 from identifier import solver_kernels as K
 from identifier.edges import check_finite
 from identifier.knn import knn_from_dist, knn_points
+from identifier.solver import Method, resolve_method
 from identifier.solver_state import SolverState, drive, finish_state, mean_field_init, start
 
 __all__ = ["SparseGraph", "solve_graph_knn", "theta_for_degree", "to_dense"]
@@ -121,6 +123,24 @@ def _table(
     return neg.view(bsz, n, width), nbr.view(bsz, n, width), cmax.clamp_min(1.0).unsqueeze(-1)
 
 
+def _weights(
+    alpha: float | torch.Tensor | None, beta: float | torch.Tensor | None, bsz: int,
+    like: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor] | None:  # fmt: skip
+    """(B,) validated α, β, or None when both are None (then ``degree`` sets them)."""
+    if alpha is None and beta is None:
+        return None
+    if alpha is None or beta is None:
+        raise ValueError("pass both alpha and beta, or neither (then degree sets them)")
+    a = torch.as_tensor(alpha, dtype=like.dtype, device=like.device).expand(bsz)
+    b_ = torch.as_tensor(beta, dtype=like.dtype, device=like.device).expand(bsz)
+    for t, name in ((a, "alpha"), (b_, "beta")):
+        check_finite(t, name)
+        if bool((t <= 0).any()):
+            raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
+    return a, b_
+
+
 def solve_graph_knn(
     points: torch.Tensor | None = None,
     *,
@@ -133,7 +153,8 @@ def solve_graph_knn(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    compiled: bool = False,
+    method: Method | None = None,
+    compiled: bool | None = None,
 ) -> SparseGraph:
     """Algorithm 1 restricted to each node's k′ nearest candidates (O(n·k′) memory).
 
@@ -145,7 +166,14 @@ def solve_graph_knn(
         alpha, beta: scalars or (B,) weights as in :func:`~identifier.solve_graph`; if both are
             None, ``α = β = 1/θ`` from :func:`theta_for_degree` for ``degree``.
         degree: target average degree k (default ``k_prime // 2``) when α, β are None.
-        iterations, tol, state, grad_iterations, compiled: as in :func:`~identifier.solve_graph`.
+        iterations, tol, state, grad_iterations: as in :func:`~identifier.solve_graph`.
+        method: as in :func:`~identifier.solve_graph`. With ``"cpp"`` (the default ``"auto"``
+            on CPU where the native library is available) and ``points`` of dimension ≤ 3
+            without autograd, everything runs natively: grid kNN search, candidate CSR, θ and
+            dual start, iterations, edge list (nodes renumbered cell by cell for locality).
+            Otherwise the candidate table is built with torch and ``"cpp"`` runs the no-grad
+            iterations natively; the recorded (``grad_iterations``) iterations run in torch.
+        compiled: deprecated: ``True`` = ``method="compile"``, ``False`` = ``"auto"``.
 
     Returns:
         A :class:`SparseGraph` (use :func:`to_dense` for an (n, n) matrix).
@@ -162,12 +190,38 @@ def solve_graph_knn(
     bsz, n = x.shape[0], x.shape[1]
     if not 1 <= k_prime < n:
         raise ValueError(f"k_prime must satisfy 1 <= k_prime < n = {n}, got {k_prime}")
-    if points is not None:
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
+    ab = _weights(alpha, beta, bsz, x)
+    backend = resolve_method(method, compiled, x.device)
+    needs_grad = torch.is_grad_enabled() and (
+        x.requires_grad or (ab is not None and (ab[0].requires_grad or ab[1].requires_grad))
+    )
+    if points is not None and backend == "cpp" and not needs_grad and x.shape[-1] <= 3:
+        k = k_prime // 2 if degree is None else degree
+        out = knn_native.solve_points(x, k_prime, ab, k, iterations, tol, state)
+        return SparseGraph(*out, batched=batched)  # type: ignore[misc]
+    return _solve_table(
+        x, points is not None, k_prime, ab, degree, iterations, tol, state, grad_iterations,
+        backend, needs_grad, batched,
+    )  # fmt: skip
+
+
+def _solve_table(
+    x: torch.Tensor, is_points: bool, k_prime: int, ab: tuple[torch.Tensor, torch.Tensor] | None,
+    degree: int | None, iterations: int, tol: float, state: SolverState | None,
+    grad_iterations: int | None, backend: str, needs_grad: bool, batched: bool,
+) -> SparseGraph:  # fmt: skip
+    """The torch-built candidate table path of :func:`solve_graph_knn`."""
+    bsz, n = x.shape[0], x.shape[1]
+    if is_points:
         idx = torch.stack([knn_points(x[b].detach(), k_prime)[0] for b in range(bsz)])
     else:
         idx = knn_from_dist(x, k_prime)[0]
     lo, hi = _edges(idx, n)
-    if points is not None:
+    if is_points:
         flat = x.reshape(bsz * n, -1)
         y2 = 2.0 * ((flat[lo] - flat[hi]) ** 2).sum(-1)
     else:
@@ -178,31 +232,33 @@ def solve_graph_knn(
     neg, nbr, cmax = _table(lo, hi, y2.detach(), bsz, n)
     ys = torch.sort(-0.5 * neg, dim=-1).values
     ys = torch.cat([ys, ys.new_full((bsz, n, 1), float("inf"))], -1)
-    if alpha is None and beta is None:
+    if ab is None:
         theta = theta_for_degree(ys, k_prime // 2 if degree is None else degree)
         a = b_ = 1.0 / theta
-    elif alpha is None or beta is None:
-        raise ValueError("pass both alpha and beta, or neither (then degree sets them)")
     else:
-        a = torch.as_tensor(alpha, dtype=x.dtype, device=x.device).expand(bsz)
-        b_ = torch.as_tensor(beta, dtype=x.dtype, device=x.device).expand(bsz)
-        for t, name in ((a, "alpha"), (b_, "beta")):
-            check_finite(t, name)
-            if bool((t <= 0).any()):
-                raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
+        a, b_ = ab
     lip = cmax / (2.0 * b_.unsqueeze(-1))
     inv2b = (0.5 / b_).unsqueeze(-1)
     tol2 = torch.full((bsz, 1), tol * tol, dtype=x.dtype, device=x.device)
     st = start(state, (bsz, n), lambda: mean_field_init(ys, a.detach(), b_.detach()), x)
-    needs_grad = torch.is_grad_enabled() and any(
-        isinstance(t, torch.Tensor) and t.requires_grad for t in (x, a, b_)
-    )
     neg_g = neg
     if needs_grad:  # differentiable table: same layout, values gathered with autograd
         neg_g = torch.full_like(neg, -float("inf")).view(bsz * n, -1)
         neg_g = neg_g.index_put(_table_slots(lo, hi, bsz, n), -torch.cat([y2, y2]))
         neg_g = neg_g.view_as(neg)
     inv2b_c = inv2b.detach()
+    nograd_loop = None
+    if backend == "cpp":
+        width = neg.shape[-1]
+        rowptr = torch.arange(bsz * n + 1, dtype=torch.int64) * width
+        col = nbr.reshape(-1).to(torch.int32)
+        flat_neg = neg.reshape(-1).contiguous()
+
+        def nograd_loop(s: K.Loop, k: int) -> K.Loop:
+            return solver_native.table_run(
+                rowptr, col, flat_neg, inv2b_c, a.detach().unsqueeze(-1), lip.detach(), tol2, k, s
+            )
+
     st, iters = drive(
         st,
         needs_grad=needs_grad,
@@ -210,10 +266,11 @@ def solve_graph_knn(
         grad_iterations=grad_iterations,
         degree_nograd=lambda om: K.table_degree(neg, nbr, om, inv2b_c),
         degree_grad=lambda om: K.table_degree(neg_g, nbr, om, inv2b),
-        block=("table", (neg, nbr, inv2b_c)) if compiled else None,
+        block=("table", (neg, nbr, inv2b_c)) if backend == "compile" else None,
         alpha=a.unsqueeze(-1),
         lip=lip,
         tol2=tol2,
+        nograd_loop=nograd_loop,
     )
     om = st.omega_used.reshape(-1)
     w = torch.relu(om[lo] + om[hi] - y2) * inv2b.reshape(-1)[lo // n]

@@ -23,7 +23,8 @@ class SolverState:
         lam_prev: (B, n) previous dual variables λ_{k−1} (FISTA momentum).
         tau: (B,) momentum scalar τ_{k+1}.
         iterations: (B,) int64 iterations run for each item by the call that returned this state.
-        converged: (B,) bool, whether each item met the relative-change test.
+        converged: (B,) bool, whether each item met the relative KKT test
+            (:func:`identifier.solver_kernels.kkt_small`).
     """
 
     lam: torch.Tensor
@@ -99,16 +100,9 @@ def run_loop(
         degree: eager (B, n) ω -> (B, n) degrees (the fallback path).
         block: ``(kind, leading args)`` to use the compiled block of :mod:`solver_kernels`, or
             None for the eager loop. A compile failure warns once and falls back to eager.
-            Kind ``"cpp"`` with ``(neg, inv2b)`` runs :func:`identifier.solver_cpp.run_dense`
-            (a build failure raises).
         alpha, lip, tol2: (B, 1).
         iterations: iteration cap.
     """
-    if block is not None and block[0] == "cpp":
-        from identifier.solver_cpp import run_dense
-
-        neg, inv2b = block[1]
-        return run_dense(neg, inv2b, alpha, lip, tol2, iterations, st)
     if block is not None and block[0] not in _COMPILE_FAILED:
         kind, lead = block
         try:
@@ -133,10 +127,8 @@ def run_loop(
             continue
         # Fast path while no item has stopped: the masked update without its 6 torch.where.
         deg = degree(st.omega)
-        lam_new, tau_new, omega_new = K.dual_step(st.omega, st.lam, st.tau, deg, alpha, lip)
-        d = lam_new - st.lam
-        small = (d * d).sum(-1, keepdim=True) < tol2 * (st.lam * st.lam).sum(-1, keepdim=True)
-        if bool(small.any()):  # someone converges now: take the general (identical) update
+        lam_new, tau_new, omega_new, u = K.dual_step(st.omega, st.lam, st.tau, deg, alpha, lip)
+        if bool(K.kkt_small(deg, u, tol2).any()):  # someone converges: the general (same) update
             st = K.update(st, deg, alpha, lip, tol2, None, True)
             all_active = False
             continue
@@ -175,14 +167,25 @@ def drive(
     alpha: torch.Tensor,
     lip: torch.Tensor,
     tol2: torch.Tensor,
+    nograd_loop: Callable[[K.Loop, int], K.Loop] | None = None,
 ) -> tuple[K.Loop, torch.Tensor]:
-    """No-grad iterations, then the recorded ones (module docstring); returns (loop, iters)."""
+    """No-grad iterations, then the recorded ones (module docstring); returns (loop, iters).
+
+    ``nograd_loop(st, k)``, when given, runs the no-grad iterations instead of :func:`run_loop`
+    (the native kernels).
+    """
+
+    def free(s: K.Loop, k: int) -> K.Loop:
+        if nograd_loop is not None:
+            return nograd_loop(s, k)
+        return run_loop(s, degree_nograd, block, alpha.detach(), lip.detach(), tol2, k)
+
     if not needs_grad:
-        st = run_loop(st, degree_nograd, block, alpha.detach(), lip.detach(), tol2, iterations)
+        st = free(st, iterations)
         return st, st.iters
     g = iterations if grad_iterations is None else max(1, min(grad_iterations, iterations))
     if g < iterations:
-        st = run_loop(st, degree_nograd, block, alpha.detach(), lip.detach(), tol2, iterations - g)
+        st = free(st, iterations - g)
     pre = st.iters
     ones = torch.ones_like(st.active)
     st = st._replace(iters=torch.zeros_like(pre), active=ones)

@@ -1,8 +1,6 @@
-"""Fused/compiled blocks, lean backward, kNN search and the kNN-restricted solver."""
+"""torch.compile blocks, the eager lean backward, kNN search and the kNN-restricted solver."""
 
 from __future__ import annotations
-
-import os
 
 import pytest
 import torch
@@ -25,72 +23,21 @@ def dynamo_only(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(K, "COMPILE_BACKEND", "eager")
 
 
-@pytest.fixture(scope="module")
-def cpp_backend() -> None:
-    """Build the C++ backend once per session; skip without a toolchain (fail under ``CI``)."""
-    from identifier import solver_cpp
-
-    try:
-        solver_cpp.load()
-    except RuntimeError as exc:
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must build the C++ solver backend (compiler + ninja): {exc}")
-        pytest.skip(f"C++ solver backend unavailable: {exc}")
-
-
-@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
-def test_cpp_backend_matches_eager_loop(cpp_backend: None, dtype: torch.dtype) -> None:
-    rtol = 1e-10 if dtype == torch.float64 else 1e-4
-    alpha = torch.tensor([0.5, 1.0, 2.0], dtype=dtype)
-    for n, iters, tol in ((5, 300, 1e-6), (30, 13, 0.0), (30, 400, 1e-6), (100, 120, 1e-5)):
-        dist = _problem(n, seed=n, batch=3).to(dtype)
-        kw = {"iterations": iters, "tol": tol, "return_state": True}
-        ref, st_ref = solve_graph(dist, alpha, 0.4, **kw)  # type: ignore[call-overload]
-        out, st = solve_graph(dist, alpha, 0.4, compiled="cpp", **kw)  # type: ignore[call-overload]
-        scale = ref.abs().amax()
-        assert float((out - ref).abs().amax()) <= rtol * float(scale)
-        assert torch.equal(st.iterations, st_ref.iterations)
-        assert torch.equal(st.converged, st_ref.converged)
-        for a, b in ((st.lam, st_ref.lam), (st.lam_prev, st_ref.lam_prev), (st.tau, st_ref.tau)):
-            assert float((a - b).abs().amax()) <= rtol * float(b.abs().amax())
-        # warm start from the returned state continues identically on both paths
-        ref2, st_ref2 = solve_graph(dist, alpha, 0.4, iterations=50, tol=0.0, state=st_ref,
-                                    return_state=True)  # fmt: skip
-        out2, st2 = solve_graph(dist, alpha, 0.4, iterations=50, tol=0.0, state=st,
-                                compiled="cpp", return_state=True)  # fmt: skip
-        assert float((out2 - ref2).abs().amax()) <= rtol * float(ref2.abs().amax())
-        assert torch.equal(st2.iterations, st_ref2.iterations)
-
-
-def test_cpp_backend_grad_tail_and_squeeze(cpp_backend: None) -> None:
-    dist = _problem(12, seed=3)[0].requires_grad_(True)
-    ref = solve_graph(dist, 1.0, 0.5, iterations=60, grad_iterations=5)
-    out = solve_graph(dist, 1.0, 0.5, iterations=60, grad_iterations=5, compiled="cpp")
-    assert out.shape == (12, 12)
-    assert torch.allclose(out, ref, rtol=1e-10, atol=1e-12)
-    (g_ref,) = torch.autograd.grad(ref.sum(), dist)
-    (g,) = torch.autograd.grad(out.sum(), dist)
-    assert torch.allclose(g, g_ref, rtol=1e-9, atol=1e-12)
-    with pytest.raises(ValueError, match="compiled"):
-        solve_graph(dist.detach(), 1.0, 0.5, compiled="gpu")  # type: ignore[call-overload]
-
-
 @pytest.mark.parametrize("tol", [0.0, 1e-6])
 def test_block_path_matches_eager_loop(dynamo_only: None, tol: float) -> None:
     dist = _problem(20, seed=1, batch=3)
     alpha = torch.tensor([0.5, 1.0, 2.0], dtype=torch.float64)
     for iters in (1, 13, 300):
-        ref, st_ref = solve_graph(dist, alpha, 0.4, iterations=iters, tol=tol, return_state=True)
-        out, st = solve_graph(
-            dist, alpha, 0.4, iterations=iters, tol=tol, compiled=True, return_state=True
-        )
+        kw = {"iterations": iters, "tol": tol, "return_state": True}
+        ref, st_ref = solve_graph(dist, alpha, 0.4, method="eager", **kw)  # type: ignore[call-overload]
+        out, st = solve_graph(dist, alpha, 0.4, method="compile", **kw)  # type: ignore[call-overload]
         assert torch.allclose(out, ref, rtol=1e-12, atol=1e-13)
         assert torch.equal(st.iterations, st_ref.iterations)
         assert torch.equal(st.converged, st_ref.converged)
         assert torch.allclose(st.lam, st_ref.lam, rtol=1e-12, atol=1e-13)
 
 
-def test_lean_backward_matches_autograd_and_saves_one_byte_per_pair() -> None:
+def test_eager_lean_backward_matches_autograd_and_saves_one_byte_per_pair() -> None:
     dist = _problem(12, seed=2).requires_grad_(True)
     alpha = torch.tensor(1.0, dtype=torch.float64, requires_grad=True)
     beta = torch.tensor(0.5, dtype=torch.float64, requires_grad=True)
@@ -111,7 +58,7 @@ def test_lean_backward_matches_autograd_and_saves_one_byte_per_pair() -> None:
         return torch.relu(om_last.unsqueeze(2) + om_last.unsqueeze(1) - d2) * mask / (2 * b)
 
     weights = torch.arange(144.0, dtype=torch.float64).view(1, 12, 12)
-    ours = solve_graph(dist, alpha, beta, iterations=6, tol=0.0, state=start)
+    ours = solve_graph(dist, alpha, beta, iterations=6, tol=0.0, state=start, method="eager")
     g1 = torch.autograd.grad((ours * weights).sum(), (dist, alpha, beta))
     g2 = torch.autograd.grad((naive(dist, alpha, beta) * weights).sum(), (dist, alpha, beta))
     for a, b in zip(g1, g2, strict=True):
@@ -125,7 +72,7 @@ def test_lean_backward_matches_autograd_and_saves_one_byte_per_pair() -> None:
     n, k = 200, 20
     d = _problem(n, seed=3).float().requires_grad_(True)
     with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
-        solve_graph(d, 1.0, 1.0, iterations=k, tol=0.0)
+        solve_graph(d, 1.0, 1.0, iterations=k, tol=0.0, method="eager")
     assert sum(saved) / (k * n * n) <= 2.0  # bool mask + O(n) per iteration, one read-out
 
 
@@ -224,29 +171,10 @@ def test_model_knn_option_close_to_full_and_trains() -> None:
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in knn.encoder.parameters())
 
 
-def test_model_cpp_solver_option_matches_default(cpp_backend: None) -> None:
-    import dataclasses
-
-    from synthetic_flock import flock_windows
-
-    from identifier import GraphIdentifier, IdentifierConfig
-
-    cfg = dataclasses.replace(IdentifierConfig(), solver_iterations=200)
-    torch.manual_seed(0)  # parameter init only
-    ref = GraphIdentifier(cfg).double()
-    cpp = GraphIdentifier(dataclasses.replace(cfg, solver_compiled="cpp")).double()
-    cpp.load_state_dict(ref.state_dict())
-    states, _ = flock_windows(2, 30, torch.Generator().manual_seed(8))
-    a_ref, a_cpp = ref(states.double()), cpp(states.double())
-    assert torch.allclose(a_cpp, a_ref, rtol=1e-9, atol=1e-12)
-    a_cpp.sum().backward()  # the recorded grad_iterations tail runs in torch
-    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in cpp.encoder.parameters())
-
-
 def test_knn_block_path_matches_eager(dynamo_only: None) -> None:
     x = torch.rand(60, 2, generator=torch.Generator().manual_seed(9), dtype=torch.float64)
-    ref = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7)
-    out = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7, compiled=True)
+    ref = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7, method="eager")
+    out = solve_graph_knn(x, k_prime=8, iterations=77, tol=1e-7, method="compile")
     assert torch.equal(out.edge_index, ref.edge_index)
     assert torch.allclose(out.weight, ref.weight, rtol=1e-12, atol=1e-14)
     assert torch.equal(out.state.iterations, ref.state.iterations)

@@ -1,29 +1,23 @@
-// No-grad iterations of Algorithm 1 (dense layout) for a batch, in place on the loop variables.
-//
-// Per item and iteration: one pass over the upper triangle of neg = -2Y (row-major n x n) giving
-// the degrees d_i = sum_j max(0, w_i + w_j - 2y_ij) / (2 beta) (each pair is computed once and
-// added to both endpoints, so half the array is read; four rows per sweep), then the O(n) dual
-// update, the FISTA momentum and the relative-change stopping test, exactly as
-// identifier.solver_kernels.update.
-#include <torch/extension.h>
+// Forward sweep of the dense layout: raw[i] = sum_{j != i} max(0, om_i + om_j + neg_ij) from the
+// upper triangle of neg = -2Y (row-major n x n, symmetric; only i < j is read). Each pair is
+// computed once and added to both endpoints, so half the array is read; rows are taken four at a
+// time so raw[j] is loaded and stored once per four pairs. An AVX2 variant (explicit 256-bit
+// vectors, vmax for the relu) is chosen at run time when the CPU has it.
+#pragma once
 
 #include <immintrin.h>
 
-#include <cmath>
 #include <cstdint>
 #include <type_traits>
-#include <vector>
+
+#include "common.h"
 
 #ifndef SG_ALLOW_AVX2
 #define SG_ALLOW_AVX2 1  // -DSG_ALLOW_AVX2=0 forces the portable sweep (for testing it)
 #endif
 
-namespace {
+namespace sg {
 
-template <typename T>
-inline __attribute__((always_inline)) T relu(T x) {
-  return x > T(0) ? x : T(0);
-}
 
 // raw[j] = sum_{i != j} max(0, om_i + om_j + neg_ij)  (neg is symmetric; only i < j is read).
 // Rows are taken four at a time so raw[j] is loaded and stored once per four pairs.
@@ -186,93 +180,4 @@ void rowsums(const T* neg, const T* om, T* raw, int64_t n) {
   }
 }
 
-template <typename T>
-void run_item(const T* neg, int64_t n, T inv2b, T alpha, T lip, T tol2, int64_t iterations,
-              T* om, T* om_used, T* lam, T* lam_prev, T* tau, bool* active, int64_t* iters,
-              bool* converged) {
-  std::vector<T> deg(n), lam_new(n), om_new(n);
-  const T a4l = (T(4) * alpha) * lip;
-  for (int64_t k = 0; k < iterations && *active; ++k) {
-    rowsums<T>(neg, om, deg.data(), n);
-    const T t = *tau;
-    const T tau_new = T(0.5) * (T(1) + std::sqrt(T(1) + (T(4) * t) * t));
-    const T mom = (t - T(1)) / tau_new;
-    double sdd = 0.0, sll = 0.0;
-    for (int64_t i = 0; i < n; ++i) {
-      const T d = deg[i] * inv2b;
-      const T v = d - lip * om[i];
-      const T u = T(0.5) * (v + std::sqrt(v * v + a4l));
-      const T ln = om[i] - (d - u) / lip;
-      const T dl = ln - lam[i];
-      sdd += double(dl) * double(dl);
-      sll += double(lam[i]) * double(lam[i]);
-      lam_new[i] = ln;
-      om_new[i] = ln + mom * dl;
-    }
-    const bool small = sdd < double(tol2) * sll;
-    for (int64_t i = 0; i < n; ++i) {
-      om_used[i] = om[i];
-      lam_prev[i] = lam[i];
-      lam[i] = lam_new[i];
-    }
-    *tau = tau_new;
-    *iters += 1;
-    if (small) {
-      *active = false;
-      *converged = true;
-    } else {
-      for (int64_t i = 0; i < n; ++i) om[i] = om_new[i];
-    }
-  }
-}
-
-template <typename T>
-void run_batch(const torch::Tensor& neg, const torch::Tensor& inv2b, const torch::Tensor& alpha,
-               const torch::Tensor& lip, const torch::Tensor& tol2, int64_t iterations,
-               torch::Tensor& omega, torch::Tensor& omega_used, torch::Tensor& lam,
-               torch::Tensor& lam_prev, torch::Tensor& tau, torch::Tensor& active,
-               torch::Tensor& iters, torch::Tensor& converged) {
-  const int64_t bsz = neg.size(0), n = neg.size(2);
-  for (int64_t b = 0; b < bsz; ++b) {
-    run_item<T>(neg.data_ptr<T>() + b * n * n, n, inv2b.data_ptr<T>()[b],
-                alpha.data_ptr<T>()[b], lip.data_ptr<T>()[b], tol2.data_ptr<T>()[b], iterations,
-                omega.data_ptr<T>() + b * n, omega_used.data_ptr<T>() + b * n,
-                lam.data_ptr<T>() + b * n, lam_prev.data_ptr<T>() + b * n,
-                tau.data_ptr<T>() + b, active.data_ptr<bool>() + b,
-                iters.data_ptr<int64_t>() + b, converged.data_ptr<bool>() + b);
-  }
-}
-
-}  // namespace
-
-void run_dense(torch::Tensor neg, torch::Tensor inv2b, torch::Tensor alpha, torch::Tensor lip,
-               torch::Tensor tol2, int64_t iterations, torch::Tensor omega,
-               torch::Tensor omega_used, torch::Tensor lam, torch::Tensor lam_prev,
-               torch::Tensor tau, torch::Tensor active, torch::Tensor iters,
-               torch::Tensor converged) {
-  TORCH_CHECK(neg.dim() == 3 && neg.size(1) == neg.size(2), "neg must be (B, n, n)");
-  const auto bsz = neg.size(0), n = neg.size(2);
-  for (const auto* t : {&neg, &inv2b, &alpha, &lip, &tol2, &omega, &omega_used, &lam,
-                        &lam_prev, &tau, &active, &iters, &converged}) {
-    TORCH_CHECK(t->is_contiguous() && t->device().is_cpu(), "tensors must be contiguous, CPU");
-    TORCH_CHECK(t->size(0) == bsz, "batch size mismatch");
-  }
-  for (const auto* t : {&inv2b, &alpha, &lip, &tol2, &omega, &omega_used, &lam, &lam_prev,
-                        &tau})
-    TORCH_CHECK(t->scalar_type() == neg.scalar_type(), "dtype mismatch");
-  for (const auto* t : {&omega, &omega_used, &lam, &lam_prev})
-    TORCH_CHECK(t->numel() == bsz * n, "vectors must be (B, n)");
-  for (const auto* t : {&inv2b, &alpha, &lip, &tol2, &tau, &active, &iters, &converged})
-    TORCH_CHECK(t->numel() == bsz, "scalars must be (B, 1)");
-  TORCH_CHECK(active.scalar_type() == torch::kBool && converged.scalar_type() == torch::kBool,
-              "flags must be bool");
-  TORCH_CHECK(iters.scalar_type() == torch::kInt64, "iters must be int64");
-  if (neg.scalar_type() == torch::kFloat64) {
-    run_batch<double>(neg, inv2b, alpha, lip, tol2, iterations, omega, omega_used, lam,
-                      lam_prev, tau, active, iters, converged);
-  } else {
-    TORCH_CHECK(neg.scalar_type() == torch::kFloat32, "float32 or float64 only");
-    run_batch<float>(neg, inv2b, alpha, lip, tol2, iterations, omega, omega_used, lam, lam_prev,
-                     tau, active, iters, converged);
-  }
-}
+}  // namespace sg
