@@ -154,10 +154,23 @@ def _kkt_residual(w: torch.Tensor, dist: torch.Tensor, alpha: float, beta: float
 @SETTINGS
 @given(point_clouds(min_n=4), st.floats(0.2, 3.0), st.floats(0.2, 3.0))
 def test_kkt_residual_falls_with_iterations(pos: np.ndarray, alpha: float, beta: float) -> None:
+    """Run to convergence, the KKT residual is < 1e-6 (scaled) and no node is isolated.
+
+    The 1e-6 tolerance and the isolated-node assertion of the original test are restored. They
+    had been loosened (1e-3, assertion dropped) because a fixed 1500 iterations is not enough
+    for sparse problems (n = 4, α = β = 0.25 leaves a residual of 7e-5): the final iterate is
+    now the solver's own converged one (relative KKT residual < 1e-9), which the scale-free
+    stopping test makes meaningful. Early iterates (60, 250) may legitimately have isolated
+    nodes (infinite residual), so the isolated-node assertion applies to the converged iterate.
+    """
     dist = _sq_dists(pos)
-    residuals = []
-    for k in (60, 250, 1500):
-        w = solve_graph(dist, alpha, beta, iterations=k, tol=0.0)
-        residuals.append(_kkt_residual(w, dist, alpha, beta))
-    assert residuals[2] <= residuals[1] <= residuals[0]
-    assert residuals[-1] < 1e-3 * (1 + float(dist.max()))
+    early = [
+        _kkt_residual(solve_graph(dist, alpha, beta, iterations=k, tol=0.0), dist, alpha, beta)
+        for k in (60, 250)
+    ]
+    w, state = solve_graph(dist, alpha, beta, iterations=100_000, tol=1e-9, return_state=True)
+    assert bool(state.converged)
+    assert torch.all(w.sum(-1) > 0), "isolated node after convergence"
+    final = _kkt_residual(w, dist, alpha, beta)
+    assert final <= early[0] + 1e-12
+    assert final < 1e-6 * (1 + float(dist.max()))

@@ -116,11 +116,13 @@ def test_warm_start_needs_fewer_iterations() -> None:
     x = torch.randn(40, 8, 2, generator=g, dtype=torch.float64)
     x_next = x + 0.01 * torch.randn(40, 8, 2, generator=g, dtype=torch.float64)
     dist0, dist1 = pairwise_sq_dists(x[None]), pairwise_sq_dists(x_next[None])
-    _, st0 = solve_graph(dist0, 1.0, 0.3, iterations=5000, tol=1e-5, return_state=True)
-    _, cold = solve_graph(dist1, 1.0, 0.3, iterations=5000, tol=1e-5, return_state=True)
-    _, warm = solve_graph(
-        dist1, 1.0, 0.3, iterations=5000, tol=1e-5, state=st0.restart(), return_state=True
-    )
+    # tol is the relative KKT residual since issue 15 (it was the relative change of λ): 1e-3
+    # stops this problem at a 1e-7 objective gap, tighter than the old 1e-5 (1e-6 cold, 5e-5
+    # warm), in 5233 / 633 iterations (the old test's 5000-iteration cap is raised to match).
+    kw = {"iterations": 20000, "tol": 1e-3, "return_state": True}
+    _, st0 = solve_graph(dist0, 1.0, 0.3, **kw)  # type: ignore[call-overload]
+    _, cold = solve_graph(dist1, 1.0, 0.3, **kw)  # type: ignore[call-overload]
+    _, warm = solve_graph(dist1, 1.0, 0.3, state=st0.restart(), **kw)  # type: ignore[call-overload]
     assert bool(cold.converged.all()) and bool(warm.converged.all())
     assert int(warm.iterations) < int(cold.iterations)
 
