@@ -5,12 +5,17 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+# Compiled code is built at install time, never at first use: the native solver library
+# (setup.py; rebuilt here only when its sources change after the pip install) and the numba
+# caches of the env kernels (envs/__pycache__, inside the checkout).
+NATIVE_STAMP := $(VENV)/.native-stamp
+NUMBA_STAMP  := $(VENV)/.numba-stamp
 
 .PHONY: run test lint bench clean install
 
-install: $(STAMP)
+install: $(STAMP) $(NATIVE_STAMP) $(NUMBA_STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade --quiet pip
 	# CPU torch first: a bare torch requirement would fetch a multi-GB CUDA build.
@@ -18,10 +23,18 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test,eval]"
 	touch $(STAMP)
 
-run: $(STAMP)
+$(NATIVE_STAMP): $(STAMP) setup.py identifier/native_build.py $(wildcard identifier/csrc/*)
+	$(BIN)/python identifier/native_build.py --if-stale
+	touch $(NATIVE_STAMP)
+
+$(NUMBA_STAMP): $(STAMP) $(wildcard envs/*.py)
+	$(BIN)/python scripts/warm_caches.py
+	touch $(NUMBA_STAMP)
+
+run: install
 	$(BIN)/swarmgraph train
 
-test: $(STAMP)
+test: install
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
@@ -29,9 +42,9 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-bench: $(STAMP)
+bench: install
 	$(BIN)/python benchmarks/env_step.py
 	$(BIN)/python benchmarks/solver.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache build identifier/_native*.so
