@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from envs import kernels
+from envs import kernels, kernels_grid
 
 __all__ = [
     "Pairs",
@@ -66,34 +66,10 @@ def _dense_pairs(pos: F64, radius: float) -> Pairs:
 
 
 def _grid_pairs(pos: F64, radius: float) -> Pairs:
-    """Cell list of cell size ≈ ``radius``: pairs in the same or a half-stencil neighbour cell."""
-    n = pos.shape[0]
-    cell = ((pos - pos.min(axis=0)) * (1.0 / (radius * _LOOSE))).astype(np.intp)
-    width = int(cell[:, 1].max()) + 3  # one empty guard column on each side: no wrap-around
-    cid = (cell[:, 0] + 1) * width + (cell[:, 1] + 1)
-    n_cells = (int(cell[:, 0].max()) + 3) * width
-    order = np.argsort(cid, kind="stable")
-    counts = np.bincount(cid, minlength=n_cells)
-    start = np.cumsum(counts) - counts
-    offsets = np.array([0, 1, width - 1, width, width + 1])  # self, +y, +x−y, +x, +x+y
-    target = (cid[:, None] + offsets[None, :]).ravel()  # (n * 5,) neighbour cell per robot
-    cnt = counts[target]
-    first = np.cumsum(cnt) - cnt
-    a = np.repeat(np.repeat(np.arange(n), offsets.size), cnt)
-    b = order[np.repeat(start[target] - first, cnt) + np.arange(int(cnt.sum()))]
-    self_cell = np.repeat(np.tile(offsets == 0, n), cnt)
-    keep = ~self_cell | (a < b)  # same cell: each unordered pair once, no self-pair
-    a, b = a[keep], b[keep]
-    i, j = np.minimum(a, b), np.maximum(a, b)
-    x, y = pos[:, 0], pos[:, 1]
-    dx = x.take(j) - x.take(i)
-    dy = y.take(j) - y.take(i)
-    d2 = dx * dx
-    d2 += dy * dy
-    near = (d2 < radius * radius).nonzero()[0]
-    i, j = i.take(near), j.take(near)
-    order = lex_order(i, j, n)
-    return edge_distances(pos, i.take(order), j.take(order))  # the same bits as _dense_pairs
+    """Cell list of cell size ≈ ``radius`` in one compiled call (:mod:`envs.kernels_grid`)."""
+    x, y = pos[:, 0].copy(), pos[:, 1].copy()
+    idx, geo = kernels_grid.grid_pairs(x, y, radius * radius, radius * _LOOSE)
+    return Pairs(*idx, *geo)
 
 
 def radius_pairs(pos: F64, radius: float, *, grid: bool) -> Pairs:

@@ -46,6 +46,7 @@ def test_radius_pairs_grid_equals_dense_on_hard_layouts() -> None:
         rng.integers(-5, 5, size=(400, 2)) * r,  # on cell borders, with exact duplicates
         rng.normal(0, 0.4, size=(300, 2)),  # one dense clump
         np.array([[0.0, 0.0], [r, 0.0], [0.0, r * (1 - 1e-15)]]),  # at and just inside r
+        rng.uniform(-1.5, 1.5, size=(1500, 2)),  # ~500 neighbours each: the row buffer grows
     ]
     for pos in layouts:
         a, b = radius_pairs(pos, r, grid=False), radius_pairs(pos, r, grid=True)
