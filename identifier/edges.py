@@ -4,6 +4,29 @@ from __future__ import annotations
 
 import torch
 
+from identifier import native
+
+
+class _NativePairwise(torch.autograd.Function):
+    """:func:`pairwise_sq_dists` on CPU in one native pass (no (B, n, n, D) temporaries)."""
+
+    @staticmethod
+    def forward(ctx, flat):
+        bsz, n, d = flat.shape
+        y = flat.new_empty(bsz, n, n)
+        native.call("pairwise", flat.dtype, flat, bsz, n, d, y)
+        ctx.save_for_backward(flat)
+        return y
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad):
+        (flat,) = ctx.saved_tensors
+        bsz, n, d = flat.shape
+        gx = torch.empty_like(flat)
+        native.call("pairwise_back", flat.dtype, flat, grad.contiguous(), bsz, n, d, gx)
+        return gx
+
 
 def pairwise_sq_dists(feats: torch.Tensor) -> torch.Tensor:
     """Squared Euclidean distances between node trajectories.
@@ -14,9 +37,17 @@ def pairwise_sq_dists(feats: torch.Tensor) -> torch.Tensor:
     Returns:
         (B, n, n) with ``Y_ij = sum_{t,c} (x_itc - x_jtc)^2``, exactly symmetric, zero diagonal,
         non-negative. Computed from differences (not the Gram trick) so it is exact at any scale
-        and has a well-defined gradient on the diagonal.
+        and has a well-defined gradient on the diagonal. On CPU (float32/64) it runs in the
+        native kernels (``identifier/csrc/pairwise.cpp``, same differences, its own summation
+        order over ``t, c``; first-order gradients only); elsewhere in torch.
     """
     flat = feats.flatten(start_dim=2)  # (B, n, T*c)
+    if (
+        flat.device.type == "cpu"
+        and flat.dtype in (torch.float32, torch.float64)
+        and native.available()
+    ):
+        return _NativePairwise.apply(flat.contiguous())
     diff = flat.unsqueeze(2) - flat.unsqueeze(1)  # (B, n, n, T*c)
     return diff.pow(2).sum(-1)
 

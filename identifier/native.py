@@ -89,29 +89,35 @@ def require() -> ctypes.CDLL:
     return lib
 
 
-_FUNCS: dict[str, Any] = {}  # ctypes function pointers, restype set
+_FUNCS: dict[str, Any] = {}  # ctypes function pointers, argtypes fixed at their first call
 
 
-def _arg(x: object, real: type) -> object:
+def _kind(x: object, real: type) -> type:
+    if isinstance(x, torch.Tensor) or x is None:
+        return ctypes.c_void_p
+    return real if isinstance(x, float) else ctypes.c_int64
+
+
+def _value(x: object) -> object:
     if isinstance(x, torch.Tensor):
         if x.device.type != "cpu" or not x.is_contiguous():
             raise ValueError("native kernels take contiguous CPU tensors")
-        return ctypes.c_void_p(x.data_ptr())
-    if x is None:
-        return ctypes.c_void_p(0)
-    if isinstance(x, float):
-        return real(x)
-    return ctypes.c_int64(int(x))  # type: ignore[call-overload]
+        return x.data_ptr()
+    return x
 
 
 def call(name: str, dtype: torch.dtype | None, *args: object) -> int:
     """Call ``sg_<name>[_f32|_f64]``: tensors as data pointers (None: a null pointer), Python
-    ints and bools as int64, Python floats as the dtype's C type; returns the int64 result."""
+    ints and bools as int64, Python floats as the dtype's C type; returns the int64 result.
+
+    A function's argument types are fixed from its first call (ctypes then converts in C).
+    """
     key = name if dtype is None else f"{name}_{_SUFFIX[dtype]}"
     fn = _FUNCS.get(key)
     if fn is None:
         fn = getattr(require(), f"sg_{key}")
+        real = ctypes.c_double if dtype == torch.float64 else ctypes.c_float
+        fn.argtypes = [_kind(a, real) for a in args]
         fn.restype = ctypes.c_int64
         _FUNCS[key] = fn
-    real = ctypes.c_double if dtype == torch.float64 else ctypes.c_float
-    return int(fn(*(_arg(a, real) for a in args)) or 0)
+    return int(fn(*(_value(a) for a in args)) or 0)

@@ -70,15 +70,34 @@ def _check_param(
         t = t.expand(batch)
     if t.shape != (batch,):
         raise ValueError(f"{name} must be a scalar or have shape ({batch},), got {tuple(t.shape)}")
+    if bool((torch.isfinite(t) & (t > 0)).all()):  # one sync for the common, valid case
+        return t
     check_finite(t, name)
-    if bool((t <= 0).any()):
-        raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
-    return t
+    raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
+
+
+def _dist_stats(d: torch.Tensor, neg: torch.Tensor | None) -> tuple[float, float, float, float]:
+    """(non-finite count, min, max |d|, max |d − dᵀ|) of (B, n, n) ``d`` in one pass; with
+    ``neg`` (native path only) also writes ``−(d + dᵀ)`` with ``−inf`` on the diagonal."""
+    if neg is not None:
+        out = torch.empty(4, dtype=torch.float64)
+        bsz, n = d.shape[0], d.shape[-1]
+        native.call("dense_stats", d.dtype, d, bsz, n, neg, out)
+        bad, low, scale, asym = out.tolist()
+        return bad, low, scale, asym
+    bad = float((~torch.isfinite(d)).sum())
+    if bad:
+        return bad, 0.0, 0.0, 0.0
+    asym = (d - d.transpose(1, 2)).abs().amax()
+    low, scale, asym = torch.stack([d.min(), d.abs().amax(), asym]).tolist()
+    return 0.0, low, scale, asym
 
 
 def _validate(
-    dist: torch.Tensor, alpha: float | torch.Tensor, beta: float | torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
+    dist: torch.Tensor, alpha: float | torch.Tensor, beta: float | torch.Tensor, native_path: bool
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool, torch.Tensor | None]:
+    """Checked (B, n, n) dist, (B,) α and β, whether a batch axis was added, and (native path)
+    the solver's ``neg = −2Y`` written by the same pass that checked ``dist``."""
     if not isinstance(dist, torch.Tensor):
         raise ValueError(f"dist must be a torch.Tensor, got {type(dist).__name__}")
     if dist.dtype not in (torch.float32, torch.float64):
@@ -88,18 +107,21 @@ def _validate(
     n = dist3.shape[-1]
     if n < 2:
         raise ValueError(f"dist must describe at least 2 nodes, got n = {n}")
-    check_finite(dist3, "dist")
-    low = dist3.detach().min().item()
+    d = dist3.detach()
+    neg = None
+    if native_path:
+        d = d.contiguous()
+        neg = torch.empty_like(d)
+    bad, low, scale, asym = _dist_stats(d, neg)
+    if bad:
+        check_finite(dist3, "dist")
     if low < 0:
         raise ValueError(f"dist must be non-negative (squared distances), got minimum {low}")
-    d = dist3.detach()
-    asym = (d - d.transpose(1, 2)).abs().amax().item()
-    scale = d.abs().amax().item()
     if asym > 16 * torch.finfo(dist3.dtype).eps * max(scale, 1e-30):
         raise ValueError(f"dist must be symmetric, got max |dist - distᵀ| = {asym}")
     a = _check_param(alpha, "alpha", dist3.shape[0], dist3)
     b = _check_param(beta, "beta", dist3.shape[0], dist3)
-    return dist3, a, b, squeeze
+    return dist3, a, b, squeeze, neg
 
 
 @torch.no_grad()
@@ -242,12 +264,13 @@ def solve_graph(
         (B, n, n) (or (n, n)) adjacency ``w_k = max(0, (Sᵀω_k − 2y)/(2β))`` of the last iteration,
         symmetric, non-negative, zero diagonal; and the state if ``return_state``.
     """
-    dist3, a, b, squeeze = _validate(dist, alpha, beta)
     if iterations < 1:
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     if not tol >= 0:
         raise ValueError(f"tol must be >= 0, got {tol}")
-    backend = resolve_method(method, compiled, dist3.device)
+    device = dist.device if isinstance(dist, torch.Tensor) else torch.device("cpu")
+    backend = resolve_method(method, compiled, device)
+    dist3, a, b, squeeze, neg = _validate(dist, alpha, beta, backend == "cpp")
     bsz, n = dist3.shape[0], dist3.shape[-1]
     lip = ((n - 1) / b).unsqueeze(-1)  # (B, 1)
     a1, inv2b = a.unsqueeze(-1), (0.5 / b).unsqueeze(-1)
@@ -256,10 +279,11 @@ def solve_graph(
     needs_grad = torch.is_grad_enabled() and any(
         isinstance(t, torch.Tensor) and t.requires_grad for t in (dist3, a, b)
     )
-    with torch.no_grad():
-        neg = -(dist3 + dist3.transpose(1, 2))  # −2Y, exactly symmetric
-        neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
     inv2b_c = inv2b.detach()
+    if neg is None:
+        with torch.no_grad():
+            neg = -(dist3 + dist3.transpose(1, 2))  # −2Y, exactly symmetric
+            neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
     if backend == "cpp":
         st, iters, adj = solver_native.solve_dense(
             st, neg, dist3, a1, inv2b, lip, tol2, iterations=iterations,

@@ -31,6 +31,7 @@ def _scalars(dtype: torch.dtype, *ts: torch.Tensor) -> list[torch.Tensor]:
 def dense_run(
     neg: torch.Tensor, inv2b: torch.Tensor, alpha: torch.Tensor, lip: torch.Tensor,
     tol2: torch.Tensor, iterations: int, st: K.Loop, *, freeze: bool = True, tape: bool = False,
+    inplace: bool = False,
 ) -> tuple[K.Loop, torch.Tensor | None, torch.Tensor | None]:  # fmt: skip
     """Up to ``iterations`` iterations (``freeze``: converged items stop; else all run them all).
 
@@ -38,7 +39,8 @@ def dense_run(
         neg: (B, n, n) ``−2Y``, contiguous.
         inv2b, alpha, lip, tol2: (B, 1) 1/(2β), α, L, tol².
         iterations: iteration cap.
-        st: loop variables (not modified).
+        st: loop variables (not modified, unless ``inplace``: then they must be contiguous and
+            owned by the caller, and are updated and returned).
         freeze: stop items at convergence (no-grad loop, full unrolling) or run every item for
             exactly ``iterations`` (the recorded tail of ``grad_iterations``).
         tape: also return the (B, iterations, n) ω and raw degree sums of every executed step.
@@ -47,7 +49,7 @@ def dense_run(
         (new loop variables, tape ω or None, tape raw degrees or None).
     """
     bsz, n = st.omega.shape
-    out = _loop_copy(st)
+    out = st if inplace else _loop_copy(st)
     c, a, lp, t2 = _scalars(neg.dtype, inv2b, alpha, lip, tol2)
     t_om = t_raw = None
     if tape:
@@ -80,10 +82,11 @@ class NativeUnrolled(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, dist, alpha, inv2b, lip, neg, tol2, steps, freeze, st):
+        tau0 = st.tau.clone()
         out, t_om, t_raw = dense_run(neg, inv2b, alpha, lip, tol2, steps, st, freeze=freeze,
-                                     tape=True)  # fmt: skip
+                                     tape=True, inplace=True)  # fmt: skip
         adj = dense_readout(neg, out.omega_used, inv2b)
-        ctx.save_for_backward(neg, alpha, inv2b, lip, st.tau, out.iters, t_om, t_raw)
+        ctx.save_for_backward(neg, alpha, inv2b, lip, tau0, out.iters, t_om, t_raw)
         ctx.mark_non_differentiable(*out)
         return (adj, *out)
 
@@ -121,15 +124,17 @@ def solve_dense(
     Same schedule as :func:`identifier.solver_state.drive`: without gradient one frozen loop;
     with it, a no-grad prefix of ``iterations − g`` frozen iterations and then ``g`` recorded ones
     (all of them, each item stopping at convergence, when ``grad_iterations`` is None).
+    ``st`` is updated in place (it must be owned: :func:`identifier.solver_state.start` makes it).
     """
     if not needs_grad:
-        st, _, _ = dense_run(neg, inv2b, alpha, lip, tol2, iterations, st)
+        st, _, _ = dense_run(neg, inv2b, alpha, lip, tol2, iterations, st, inplace=True)
         return st, st.iters, dense_readout(neg, st.omega_used, inv2b)
     g = iterations if grad_iterations is None else max(1, min(grad_iterations, iterations))
     if g < iterations:
-        st, _, _ = dense_run(neg, inv2b, alpha, lip, tol2, iterations - g, st)
-    pre = st.iters
-    st = st._replace(iters=torch.zeros_like(pre), active=torch.ones_like(st.active))
+        st, _, _ = dense_run(neg, inv2b, alpha, lip, tol2, iterations - g, st, inplace=True)
+    pre = st.iters.clone()
+    st.iters.zero_()
+    st.active.fill_(True)
     adj, *rest = NativeUnrolled.apply(dist, alpha, inv2b, lip, neg, tol2, g,
                                       grad_iterations is None, st)  # fmt: skip
     out = K.Loop(*rest)

@@ -70,14 +70,19 @@ def mean_field_init(ys: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor) -
 
 
 def start_loop(lam: torch.Tensor, lam_prev: torch.Tensor, tau: torch.Tensor) -> K.Loop:
-    """Loop variables from (B, n) λ_k, λ_{k−1} and (B,) τ_{k+1} (ω from inverting the τ-rule)."""
-    tau1 = tau.unsqueeze(-1)
+    """Loop variables from (B, n) λ_k, λ_{k−1} and (B,) τ_{k+1} (ω from inverting the τ-rule).
+
+    Every returned tensor is new and contiguous (the native loop updates them in place).
+    """
+    tau1 = tau.unsqueeze(-1).clone()
     tau_k = torch.sqrt((tau1 * (tau1 - 1.0)).clamp_min(0.0))
-    omega = lam + ((tau_k - 1.0) / tau1) * (lam - lam_prev)
+    omega = (lam + ((tau_k - 1.0) / tau1) * (lam - lam_prev)).contiguous()
     bsz = lam.shape[0]
     flag = torch.ones(bsz, 1, dtype=torch.bool, device=lam.device)
     iters = torch.zeros(bsz, 1, dtype=torch.int64, device=lam.device)
-    return K.Loop(omega, omega.clone(), lam.clone(), lam_prev.clone(), tau1, flag, iters, ~flag)
+    own = torch.contiguous_format
+    return K.Loop(omega, omega.clone(), lam.clone(memory_format=own),
+                  lam_prev.clone(memory_format=own), tau1, flag, iters, ~flag)  # fmt: skip
 
 
 _COMPILE_FAILED: set[str] = set()
@@ -150,8 +155,11 @@ def start(
     lam = state.lam.detach().to(like)
     lam_prev = state.lam_prev.detach().to(like)
     tau = state.tau.detach().to(like)
-    for name, t in (("state.lam", lam), ("state.lam_prev", lam_prev), ("state.tau", tau)):
-        check_finite(t, name)
+    if not bool(
+        torch.isfinite(torch.cat([lam.flatten(), lam_prev.flatten(), tau.flatten()])).all()
+    ):
+        for name, t in (("state.lam", lam), ("state.lam_prev", lam_prev), ("state.tau", tau)):
+            check_finite(t, name)
     return start_loop(lam, lam_prev, tau)
 
 

@@ -192,3 +192,22 @@ def test_native_knn_solver_matches_the_torch_table_path(dtype: torch.dtype) -> N
         torch.testing.assert_close(out.alpha, ref.alpha, rtol=rtol, atol=0.0)
         warm = solve_graph_knn(x, k_prime=12, iterations=5, state=out.state.restart(), **kw)  # type: ignore[arg-type]
         assert int(warm.state.iterations.max()) <= 5
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_native_pairwise_distances_equal_the_torch_differences(dtype: torch.dtype) -> None:
+    g = torch.Generator().manual_seed(7)
+    x = (torch.randn(3, 17, 5, 3, generator=g, dtype=torch.float64) * 1e3).to(dtype)
+    x.requires_grad_(True)
+    out = pairwise_sq_dists(x)  # the native kernel on CPU
+    flat = x.flatten(2)
+    ref = (flat.unsqueeze(2) - flat.unsqueeze(1)).pow(2).sum(-1)
+    assert torch.equal(out, out.transpose(1, 2)) and not out.diagonal(dim1=1, dim2=2).any()
+    eps = torch.finfo(dtype).eps
+    assert float((out - ref).detach().abs().max()) <= 8 * eps * float(ref.detach().max())
+    weights = torch.randn(3, 17, 17, generator=g, dtype=torch.float64).to(dtype)
+    (g_out,) = torch.autograd.grad((out * weights).sum(), x)
+    (g_ref,) = torch.autograd.grad((ref * weights).sum(), x)
+    assert float((g_out - g_ref).abs().max()) <= 64 * eps * float(g_ref.abs().max())
+    small = torch.randn(2, 6, 2, 2, generator=g, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(pairwise_sq_dists, (small,))
