@@ -1,17 +1,24 @@
-"""Benchmark identifier.solve_graph / solve_graph_knn (writes benchmarks/results/solver.md).
+"""Benchmark the dense solver ``identifier.solve_graph`` (writes benchmarks/results/solver.md).
 
-Sections: no-grad ms/iteration (eager, compiled, C++ backend) against the memory-bandwidth bound
-measured in the same run (time to read the n×n array once); forward+backward ms/iteration and
-saved bytes per n² per iteration (saved_tensors_hooks); cvxpy (Clarabel) vs ours to a 1e-6
-objective gap; iterations to a 1e-3 gap on sliding flocking windows (random / 1.5×kNN /
-mean-field / warm start); the kNN-restricted solver (error vs full, time at n = 10⁴, 10⁵).
+Sections, every speed next to a baseline measured in the same run:
+  * no-grad ms/iteration of each back-end (the default ``auto``, ``eager``, ``compile``)
+    against the memory-bandwidth bound (time to read the n × n array once);
+  * forward + backward ms/iteration of the unrolled solver (default and eager) and the bytes it
+    saves for the backward pass per n² per iteration (``saved_tensors_hooks``);
+  * a fresh process's first n = 1000 solve (500 iterations), import included;
+  * cvxpy (Clarabel) against the default solver to a 1e-6 objective gap;
+  * iterations to a 1e-3 gap on sliding flocking windows per dual start (random, 1.5 × kNN,
+    mean-field, warm).
 
-Run: .venv/bin/python benchmarks/solver.py [--quick]   (1 thread, flush-denormal on)
+Run: .venv/bin/python benchmarks/solver.py [--quick] [--device cuda] [--out PATH]
+(1 thread, flush-denormal on; on CUDA the default back-end is the eager loop.)
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -19,39 +26,58 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from identifier import SolverState, objective, solve_graph, solve_graph_knn, solver_cpp, to_dense
+from identifier import SolverState, objective, solve_graph
 from identifier.edges import pairwise_sq_dists
 
 OUT = Path(__file__).parent / "results" / "solver.md"
 DEGREE = 5  # target degree of the tracking problem (θ set from the first window)
+FIRST_SOLVE = """
+import time; t0 = time.perf_counter()
+import torch; from identifier import solve_graph; from identifier.edges import pairwise_sq_dists
+g = torch.Generator().manual_seed(1000)
+d = pairwise_sq_dists(torch.randn(1, 1000, 4, 2, generator=g)) / 8.0
+solve_graph(d, 1.0, 1.0, iterations=500, tol=0.0)
+print(time.perf_counter() - t0)
+"""
 
 
-def problem(n: int, dtype: torch.dtype) -> torch.Tensor:
+def problem(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     g = torch.Generator().manual_seed(n)
     x = torch.randn(1, n, 4, 2, generator=g, dtype=dtype)
-    return pairwise_sq_dists(x) / 8.0
+    return (pairwise_sq_dists(x) / 8.0).to(device)
 
 
-def best(fn, reps: int) -> float:
+def sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+
+
+def best(fn, reps: int, device: torch.device) -> float:
     times = []
     for _ in range(reps):
+        sync(device)
         t0 = time.perf_counter()
         fn()
+        sync(device)
         times.append(time.perf_counter() - t0)
     return min(times)
 
 
-def nograd_ms(dist: torch.Tensor, k_lo: int, k_hi: int, compiled: bool | str) -> float:
+def nograd_ms(dist: torch.Tensor, k_lo: int, k_hi: int, method: str) -> float:
+    """ms per iteration: the difference of two solves (k_hi, k_lo iterations), so fixed costs
+    (validation, dual start, read-out) cancel."""
+
     def run(k: int) -> None:
         with torch.no_grad():
-            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, compiled=compiled)
+            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, method=method)  # type: ignore[call-overload]
 
     run(k_lo)
-    return 1e3 * (best(lambda: run(k_hi), 3) - best(lambda: run(k_lo), 3)) / (k_hi - k_lo)
+    dev = dist.device
+    return 1e3 * (best(lambda: run(k_hi), 3, dev) - best(lambda: run(k_lo), 3, dev)) / (k_hi - k_lo)
 
 
-def backward_stats(dist: torch.Tensor, k: int) -> tuple[float, float]:
-    """(ms per iteration forward+backward, saved bytes per n² per iteration)."""
+def backward_stats(dist: torch.Tensor, k: int, method: str) -> tuple[float, float]:
+    """(ms per iteration forward+backward, saved bytes per n² per iteration), full unrolling."""
     n = dist.shape[-1]
     saved = [0]
 
@@ -61,21 +87,29 @@ def backward_stats(dist: torch.Tensor, k: int) -> tuple[float, float]:
 
     def run() -> None:
         d = dist.clone().requires_grad_(True)
-        a = torch.tensor(1.0, dtype=dist.dtype, requires_grad=True)
+        a = torch.tensor(1.0, dtype=dist.dtype, device=dist.device, requires_grad=True)
         with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
-            adj = solve_graph(d, a, 1.0, iterations=k, tol=0.0)
+            adj = solve_graph(d, a, 1.0, iterations=k, tol=0.0, method=method)  # type: ignore[call-overload]
         adj.sum().backward()
 
-    saved[0] = 0
     run()
     per = saved[0] / (k * n * n)
-    return 1e3 * best(run, 2) / k, per
+    return 1e3 * best(run, 2, dist.device) / k, per
+
+
+def first_solve_s(reps: int) -> list[float]:
+    """Wall seconds of a fresh process's import + first n = 1000, 500-iteration solve."""
+    out = []
+    for _ in range(reps):
+        res = subprocess.run([sys.executable, "-c", FIRST_SOLVE], capture_output=True, text=True)
+        out.append(float(res.stdout.strip().splitlines()[-1]))
+    return out
 
 
 def cvxpy_vs_ours(n: int) -> tuple[float, float, int]:
     import cvxpy as cp
 
-    dist = problem(n, torch.float64)[0]
+    dist = problem(n, torch.float64, torch.device("cpu"))[0]
     iu = np.triu_indices(n, 1)
     y = dist.numpy()[iu]
     m = len(y)
@@ -99,7 +133,7 @@ def cvxpy_vs_ours(n: int) -> tuple[float, float, int]:
         if (float(objective(adj, dist, 1.0, 1.0)) - f_star) <= 1e-6 * abs(f_star):
             break
         k = int(k * 1.1) + 1
-    t_ours = best(lambda: solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, compiled=True), 5)
+    t_ours = best(lambda: solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0), 5, dist.device)
     return t_cvx, t_ours, k
 
 
@@ -164,118 +198,95 @@ def tracking(n: int, windows: int) -> dict[str, list[int]]:
     return res
 
 
-def knn_section(quick: bool) -> list[str]:
+K_HI = {50: 400, 200: 200, 1000: 104, 3000: 24}
+K_BWD = {50: 100, 200: 50, 1000: 10, 3000: 4}
+
+
+def dense_rows(sizes: tuple[int, ...], device: torch.device) -> list[str]:
+    """One table row per (n, dtype): bound, back-ends, fwd+bwd and saved bytes."""
+    methods = ("auto", "eager", "compile")
     rows = []
-    g = torch.Generator().manual_seed(1)
-    x = torch.rand(1000, 2, generator=g, dtype=torch.float64) * 15.0
-    graph = solve_graph_knn(x, k_prime=20, degree=10, iterations=10000, tol=1e-10)
-    a, b = float(graph.alpha[0]), float(graph.beta[0])
-    full = solve_graph(pairwise_sq_dists(x[None, :, None]), a, b, iterations=30000, tol=1e-10)[0]
-    err = float(torch.linalg.norm(to_dense(graph) - full) / torch.linalg.norm(full))
-    deg = float((full > 1e-6 * full.max()).sum(-1).double().mean())
-    its = int(graph.state.iterations[0])
-    rows.append(f"| 1000 (float64, k=10, k′=20) | error vs full solver {100 * err:.2e} % "
-                f"| avg degree {deg:.2f} | {its} iterations |")  # fmt: skip
-    for n in (10_000,) if quick else (10_000, 100_000):
-        x = torch.rand(n, 2, generator=g) * (n / 4.0) ** 0.5
-        t0 = time.perf_counter()
-        graph = solve_graph_knn(x, k_prime=20, degree=10, iterations=2000, tol=1e-5)
-        t = time.perf_counter() - t0
-        rows.append(f"| {n} (float32, 2-D, k′=20) | {t:.2f} s total (kNN search + solve) "
-                    f"| {graph.weight.numel()} candidate edges "
-                    f"| {int(graph.state.iterations[0])} iterations |")  # fmt: skip
-        print(rows[-1], flush=True)
+    for n in sizes:
+        for dtype in (torch.float32, torch.float64):
+            dist = problem(n, dtype, device)
+            bound = 1e3 * best(lambda d=dist: d.sum(), 30, device)
+            ms = {m: nograd_ms(dist, 8, K_HI[n], m) for m in methods}
+            fb_auto, per_auto = backward_stats(dist, K_BWD[n], "auto")
+            fb_eager, per_eager = backward_stats(dist, K_BWD[n], "eager")
+            cells = " | ".join(f"{ms[m]:.4f} ({ms[m] / bound:.2f}×)" for m in methods)
+            rows.append(
+                f"| {n} | {str(dtype)[6:]} | {bound:.4f} | {cells} | {fb_auto:.3f} "
+                f"({fb_eager / fb_auto:.0f}× faster) | {per_auto:.3f} | {per_eager:.2f} |"
+            )
+            print(rows[-1], flush=True)
     return rows
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="short run (no n=3000, no 1e5)")
-    quick = parser.parse_args().quick
+    parser.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer windows")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--out", type=Path, default=OUT)
+    args = parser.parse_args()
+    device = torch.device(args.device)
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
-    rows = []
-    sizes = (200, 1000) if quick else (50, 200, 1000, 3000)
-    for dtype in (torch.float32, torch.float64):
-        t0 = time.perf_counter()
-        solve_graph(problem(64, dtype), 1.0, 1.0, iterations=8, compiled=True)
-        print(f"compile {dtype}: {time.perf_counter() - t0:.1f} s", flush=True)
-    t0 = time.perf_counter()
-    solver_cpp.load()  # builds unless torch's on-disk extension cache already holds this source
-    t_cpp = time.perf_counter() - t0
-    print(f"C++ backend build/load: {t_cpp:.1f} s", flush=True)
-    for n in sizes:
-        for dtype in (torch.float32, torch.float64):
-            dist = problem(n, dtype)
-            bound = 1e3 * best(lambda d=dist: d.sum(), 30)
-            k_hi = {50: 400, 200: 200, 1000: 104, 3000: 24}[n]
-            eager = nograd_ms(dist, 8, k_hi, compiled=False)
-            comp = nograd_ms(dist, 8, k_hi, compiled=True)
-            cpp = nograd_ms(dist, 8, k_hi, compiled="cpp")
-            bw, per = backward_stats(dist, {50: 100, 200: 50, 1000: 10, 3000: 4}[n])
-            name = str(dtype).replace("torch.", "")
-            rows.append(
-                f"| {n} | {name} | {bound:.4f} | {eager:.4f} ({eager / bound:.1f}x) "
-                f"| {comp:.4f} ({comp / bound:.1f}x) | {cpp:.4f} ({cpp / bound:.2f}x) "
-                f"| {bw:.3f} | {per:.2f} |"
-            )
-            print(rows[-1], flush=True)
+    for dtype in (torch.float32, torch.float64):  # compile outside the timed sections
+        solve_graph(problem(64, dtype, device), 1.0, 1.0, iterations=8, method="compile")
+    rows = dense_rows((200, 1000) if args.quick else (50, 200, 1000, 3000), device)
+    first = first_solve_s(3) if device.type == "cpu" else []
     cv = []
     for n in (50, 200):
         t_cvx, t_ours, k = cvxpy_vs_ours(n)
         cv.append(f"| {n} | {t_cvx * 1e3:.1f} | {t_ours * 1e3:.2f} ({k} iterations) "
-                  f"| {t_cvx / t_ours:.0f}x |")  # fmt: skip
+                  f"| {t_cvx / t_ours:.0f}× |")  # fmt: skip
         print(cv[-1], flush=True)
-    tr = tracking(100 if quick else 200, 4 if quick else 8)
-    trows = [
-        f"| {name} | {np.median(v):.0f} | {min(v)}–{max(v)} | {len(v)} |" for name, v in tr.items()
-    ]
-    print("\n".join(trows), flush=True)
-    kn = knn_section(quick)
-    text = "\n".join(
-        [
-            "# solve_graph benchmark",
-            "",
-            f"Command: `.venv/bin/python benchmarks/solver.py{' --quick' if quick else ''}` "
-            "(1 thread, flush-denormal on; shared 2-core machine, ratios are same-run).",
-            "",
-            "No-grad ms/iteration against the bound (time to read the n×n array once, best of 30), "
-            "eager loop, `compiled=True` (torch.compile inductor, blocks of 8 iterations) and "
-            '`compiled="cpp"` (C++ kernel running the whole loop, reads the upper triangle only; '
-            f"build/load this run {t_cpp:.1f} s, a cold build ≈35 s, cached on disk after); "
-            "fwd+bwd with full unrolling; saved bytes per n² per iteration via "
-            "`saved_tensors_hooks` (including the one-off read-out).",
-            "",
-            "| n | dtype | read n×n once (ms) | eager ms/iter (ratio) | compiled ms/iter (ratio) "
-            "| cpp ms/iter (ratio) | fwd+bwd ms/iter | saved bytes/n²/iter |",
-            "|---|---|---|---|---|---|---|---|",
-            *rows,
-            "",
-            "Time to a relative objective gap ≤ 1e-6 (float64, α = β = 1, ours compiled):",
-            "",
-            "| n | cvxpy + Clarabel (ms) | solve_graph (ms) | speed-up |",
-            "|---|---|---|---|",
-            *cv,
-            "",
-            "Iterations to a 1e-3 relative objective gap on sliding flocking windows "
-            f"(n = {100 if quick else 200}, 10-step windows sliding by one step, θ for degree "
-            f"{DEGREE}; warm = previous window's final state with the momentum restarted):",
-            "",
-            "| dual start | median | range | windows |",
-            "|---|---|---|---|",
-            *trows,
-            "",
-            "kNN-restricted solver (`solve_graph_knn`, eager):",
-            "",
-            "| case | result | | |",
-            "|---|---|---|---|",
-            *kn,
-            "",
-        ]
-    )
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
-    print(f"wrote {OUT}")
+    tr = tracking(100 if args.quick else 200, 4 if args.quick else 8)
+    trows = [f"| {k} | {np.median(v):.0f} | {min(v)}–{max(v)} | {len(v)} |" for k, v in tr.items()]
+    flags = " --quick" if args.quick else ""
+    flags += "" if device.type == "cpu" else f" --device {device}"
+    first_line = (
+        f"A fresh process's import + first n = 1000 solve (500 iterations, float32, default "
+        f"back-end): {', '.join(f'{t:.2f}' for t in first)} s wall over {len(first)} runs."
+        if first else "First-solve timing: CPU only."
+    )  # fmt: skip
+    text = "\n".join([
+        "# solve_graph benchmark",
+        "",
+        f"Command: `.venv/bin/python benchmarks/solver.py{flags}` (1 thread, flush-denormal on; "
+        f"device {device}; shared machine, so compare the ratios, each measured in this run).",
+        "",
+        "No-grad ms/iteration (difference of two solves, so fixed costs cancel) and its ratio to "
+        "the bound, the time to read the n × n array once (`dist.sum()`, best of 30). `auto` is "
+        "the default (the native kernels on CPU); fwd+bwd: forward + backward ms/iteration of "
+        "the unrolled default solver (and how many times faster than `eager`); saved bytes per "
+        "n² per iteration for the backward pass (default / eager).",
+        "",
+        "| n | dtype | bound (ms) | auto ms/iter (× bound) | eager | compile | fwd+bwd ms/iter "
+        "| saved B/n²/iter | eager saved |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        first_line,
+        "",
+        "Time to a relative objective gap ≤ 1e-6 (float64, α = β = 1, default back-end):",
+        "",
+        "| n | cvxpy + Clarabel (ms) | solve_graph (ms) | speed-up |",
+        "|---|---|---|---|",
+        *cv,
+        "",
+        "Iterations to a 1e-3 relative objective gap on sliding flocking windows "
+        f"(n = {100 if args.quick else 200}, 10-step windows sliding by one step, θ for degree "
+        f"{DEGREE}; warm = previous window's final state with the momentum restarted):",
+        "",
+        "| dual start | median | range | windows |",
+        "|---|---|---|---|",
+        *trows,
+        "",
+    ])  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    print(text)
 
 
 if __name__ == "__main__":
