@@ -1,8 +1,8 @@
 """Log-log scaling of the env step, the default dense solver and the kNN solver, with the bounds.
 
 Writes docs/scaling.png and benchmarks/results/scaling.md; every number comes from this one run:
-  * env step: ms per FlockingEnv step + scripted policy (constant density above 200 robots,
-    as benchmarks/env_step.py), CPU clock;
+  * env step: ms per FlockingEnv step + scripted policy over 150-step episodes (constant
+    spawn density above 200 robots, as benchmarks/env_step.py), CPU clock, best of 2 seeds;
   * dense solver: default ``solve_graph`` no-grad ms per iteration (difference of two solves)
     and its bandwidth bound, the time to read the n × n float32 array once;
   * kNN solver: default ``solve_graph_knn`` ms per iteration (difference of a long and a
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from identifier import solve_graph, solve_graph_knn
+from identifier import SolverState, solve_graph, solve_graph_knn
 
 HERE = Path(__file__).resolve().parent
 FIGURE = HERE.parent / "docs" / "scaling.png"
@@ -43,7 +43,7 @@ def cpu_best(fn, reps: int, device: torch.device) -> float:
 
 
 def env_ms(n: int, steps: int) -> float:
-    """ms per env step + policy (CPU clock; benchmarks/env_step.py's world)."""
+    """ms per env step + policy over a ``steps``-step episode (CPU clock; env_step.py's world)."""
     import env_step
 
     env_step.clock = time.process_time
@@ -55,11 +55,14 @@ def dense_ms(n: int, device: torch.device) -> tuple[float, float]:
     g = torch.Generator().manual_seed(n)
     x = torch.randn(1, n, 8, generator=g)
     dist = ((x.unsqueeze(2) - x.unsqueeze(1)) ** 2).sum(-1).div(8.0).to(device)
-    k_lo, k_hi = 8, max(24, min(400, int(4e7 / n**2)))
+    k_lo, k_hi = 8, max(60, min(2000, int(2e9 / n**2)))  # iterations dwarf the fixed costs
+    lam = torch.ones(1, n, device=device)
+    one = torch.ones(1, device=device)
+    start = SolverState(lam, lam, one, one.long(), one.bool())  # fixed: no data-driven start
 
     def solve(k: int) -> None:
         with torch.no_grad():
-            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0)
+            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, state=start)
 
     solve(k_lo)
     per = cpu_best(lambda: solve(k_hi), 3, device) - cpu_best(lambda: solve(k_lo), 3, device)
@@ -77,9 +80,8 @@ def knn_ms(n: int, device: torch.device) -> tuple[float, float]:
                         device)  # fmt: skip
     graph = solve_graph_knn(x, k_prime=20, iterations=1)
     entries = 2 * graph.weight.numel()
-    ids = torch.zeros(entries, dtype=torch.int32, device=device)
-    vals = torch.zeros(entries, dtype=torch.float32, device=device)
-    bound = cpu_best(lambda: (ids.sum(), vals.sum()), 10, device)
+    same_bytes = torch.zeros(2 * entries, dtype=torch.float32, device=device)  # ids + values
+    bound = cpu_best(lambda: same_bytes.sum(), 10, device)
     return 1e3 * (t[k_hi] - t[10]) / (k_hi - 10), 1e3 * bound
 
 
@@ -128,7 +130,7 @@ def main() -> None:
         "kNN bound: read candidates once")}  # fmt: skip
     rows = []
     for n in env_sizes:
-        series["env step (ms/step)"].append((n, env_ms(n, 20 if n > 1000 else 60)))
+        series["env step (ms/step)"].append((n, env_ms(n, 150)))
         rows.append(f"| env step | {n} | {series['env step (ms/step)'][-1][1]:.3f} | | |")
         print(rows[-1], flush=True)
     for n in dense_sizes:

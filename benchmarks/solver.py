@@ -53,33 +53,47 @@ def sync(device: torch.device) -> None:
 
 
 def best(fn, reps: int, device: torch.device) -> float:
+    """Best of ``reps`` timings in seconds: CPU time on CPU (a shared machine disturbs it less
+    than wall time; torch runs one thread), wall time after a sync on CUDA."""
+    clock = time.perf_counter if device.type == "cuda" else time.process_time
     times = []
     for _ in range(reps):
         sync(device)
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
         sync(device)
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times)
+
+
+def warm_state(dist: torch.Tensor) -> SolverState:
+    """A fixed dual start (λ = 1), so timed solves skip the data-driven start's partial sort."""
+    n = dist.shape[-1]
+    lam = torch.ones(1, n, dtype=dist.dtype, device=dist.device)
+    one = torch.ones(1, dtype=dist.dtype, device=dist.device)
+    return SolverState(lam, lam, one, one.long(), one.bool())
 
 
 def nograd_ms(dist: torch.Tensor, k_lo: int, k_hi: int, method: str) -> float:
     """ms per iteration: the difference of two solves (k_hi, k_lo iterations), so fixed costs
     (validation, dual start, read-out) cancel."""
 
+    st = warm_state(dist)
+
     def run(k: int) -> None:
         with torch.no_grad():
-            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, method=method)  # type: ignore[call-overload]
+            solve_graph(dist, 1.0, 1.0, iterations=k, tol=0.0, state=st, method=method)  # type: ignore[call-overload]
 
     run(k_lo)
     dev = dist.device
-    return 1e3 * (best(lambda: run(k_hi), 3, dev) - best(lambda: run(k_lo), 3, dev)) / (k_hi - k_lo)
+    return 1e3 * (best(lambda: run(k_hi), 5, dev) - best(lambda: run(k_lo), 5, dev)) / (k_hi - k_lo)
 
 
 def backward_stats(dist: torch.Tensor, k: int, method: str) -> tuple[float, float]:
     """(ms per iteration forward+backward, saved bytes per n² per iteration), full unrolling."""
     n = dist.shape[-1]
     saved = [0]
+    st = warm_state(dist)
 
     def pack(t: torch.Tensor) -> torch.Tensor:
         saved[0] += t.numel() * t.element_size()
@@ -89,7 +103,7 @@ def backward_stats(dist: torch.Tensor, k: int, method: str) -> tuple[float, floa
         d = dist.clone().requires_grad_(True)
         a = torch.tensor(1.0, dtype=dist.dtype, device=dist.device, requires_grad=True)
         with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
-            adj = solve_graph(d, a, 1.0, iterations=k, tol=0.0, method=method)  # type: ignore[call-overload]
+            adj = solve_graph(d, a, 1.0, iterations=k, tol=0.0, state=st, method=method)  # type: ignore[call-overload]
         adj.sum().backward()
 
     run()
@@ -198,8 +212,8 @@ def tracking(n: int, windows: int) -> dict[str, list[int]]:
     return res
 
 
-K_HI = {50: 400, 200: 200, 1000: 104, 3000: 24}
-K_BWD = {50: 100, 200: 50, 1000: 10, 3000: 4}
+K_HI = {50: 2000, 200: 1000, 1000: 200, 3000: 60}  # iterations dwarf the fixed costs
+K_BWD = {50: 200, 200: 100, 1000: 20, 3000: 6}
 
 
 def dense_rows(sizes: tuple[int, ...], device: torch.device) -> list[str]:
@@ -257,7 +271,8 @@ def main() -> None:
         f"device {device}; shared machine, so compare the ratios, each measured in this run).",
         "",
         "No-grad ms/iteration (difference of two solves, so fixed costs cancel) and its ratio to "
-        "the bound, the time to read the n × n array once (`dist.sum()`, best of 30). `auto` is "
+        "the bound, the time to read the n × n array once (`dist.sum()`, best of 30), CPU time on "
+        "CPU (from a fixed dual start). `auto` is "
         "the default (the native kernels on CPU); fwd+bwd: forward + backward ms/iteration of "
         "the unrolled default solver (and how many times faster than `eager`); saved bytes per "
         "n² per iteration for the backward pass (default / eager).",

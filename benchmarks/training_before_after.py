@@ -35,7 +35,7 @@ import torch
 torch.set_num_threads(1)
 import training.online as on
 from training.config import OnlineConfig
-seed, steps, clock = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+seed, steps, clock, device = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
 tick = time.process_time if clock == "cpu" else time.perf_counter
 spent = {"loop": 0.0, "eval": 0.0}
 def timed(fn, key):
@@ -47,7 +47,9 @@ def timed(fn, key):
             spent[key] += tick() - t0
     return inner
 with tempfile.TemporaryDirectory() as tmp:
-    base = dataclasses.replace(OnlineConfig(), rerun="none", progress=False, run_root=tmp)
+    base = dataclasses.replace(
+        OnlineConfig(), rerun="none", progress=False, run_root=tmp, device=device
+    )
     on.train_online(dataclasses.replace(base, steps=4, name="warm", seed=seed))
     on._Loop.run = timed(on._Loop.run, "loop")
     on._Loop._evaluate = timed(on._Loop._evaluate, "eval")
@@ -66,11 +68,11 @@ def export(rev: str, dest: Path) -> Path:
     return dest / "tree"
 
 
-def run(tree: Path, seed: int, steps: int, clock: str) -> dict:
+def run(tree: Path, seed: int, steps: int, clock: str, device: str) -> dict:
     """One training run with the code of ``tree``, in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(seed), str(steps), clock],
+        [sys.executable, "-c", CHILD, str(seed), str(steps), clock, device],
         cwd=tree, env=env, capture_output=True, text=True, check=False,
     )  # fmt: skip
     if out.returncode != 0:
@@ -85,6 +87,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=1500)
     parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
+    parser.add_argument("--device", default="auto", help="auto | cpu | cuda (as swarmgraph train)")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     rows, ratios = [], []
@@ -92,7 +95,7 @@ def main() -> None:
         base = export(args.base, Path(tmp))
         for k, seed in enumerate(args.seeds):
             order = [("before", base), ("after", ROOT)]
-            res = dict((name, run(tree, seed, args.steps, args.clock))
+            res = dict((name, run(tree, seed, args.steps, args.clock, args.device))
                        for name, tree in (order if k % 2 == 0 else order[::-1]))  # fmt: skip
             ratio = res["after"]["updates_per_s"] / res["before"]["updates_per_s"]
             ratios.append(ratio)
@@ -104,7 +107,8 @@ def main() -> None:
             print("\n".join(rows[-3:]), flush=True)
     seeds = " ".join(map(str, args.seeds))
     cmd = (f".venv/bin/python benchmarks/training_before_after.py --base {args.base} "
-           f"--seeds {seeds} --steps {args.steps} --clock {args.clock}")  # fmt: skip
+           f"--seeds {seeds} --steps {args.steps} --clock {args.clock}"
+           + ("" if args.device == "auto" else f" --device {args.device}"))  # fmt: skip
     text = "\n".join([
         "# Default `swarmgraph train`: before / after",
         "",

@@ -1,6 +1,7 @@
 """Online and offline training throughput, with where the time of an online update goes.
 
-    .venv/bin/python benchmarks/training_throughput.py [--steps 300] [--out PATH]
+    .venv/bin/python benchmarks/training_throughput.py [--steps 300] [--clock wall|cpu]
+        [--device auto|cpu|cuda] [--out PATH]
 
 Online: the default `swarmgraph train` configuration (flocking, 4 envs per update,
 n ∈ {10, 20, 30}) for ``--steps`` updates, no Rerun sink, with wall time attributed to the env
@@ -8,13 +9,17 @@ n ∈ {10, 20, 30}) for ``--steps`` updates, no Rerun sink, with wall time attri
 optimiser (Adam + parameter average) and the rest (metrics, logging). The baseline measured
 in the same run is the env alone: the same team of envs stepped with no identifier.
 
-Offline: `swarmgraph train-offline` on a freshly recorded flocking dataset, windows/s.
+Offline: `swarmgraph train-offline` on a freshly recorded flocking dataset, windows/s (its own
+wall clock). ``--clock cpu`` times the online stages and the env baseline in process CPU time
+(steadier on a shared machine). Run it against another revision's code with
+``PYTHONPATH=<that tree>`` (the script only imports the project's packages).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -36,6 +41,7 @@ from training.record import record
 from training.runtime import episode_rng
 
 RESULTS = Path(__file__).resolve().parent / "results" / "training_throughput.md"
+CLOCK = [time.perf_counter]  # --clock cpu: time.process_time (one torch thread)
 
 
 @contextmanager
@@ -47,11 +53,11 @@ def _timed(totals: dict[str, float], patches: list[tuple[Any, str, str]]) -> Ite
         saved.append((owner, attr, original))
 
         def wrapper(*a: Any, _f: Callable = original, _l: str = label, **k: Any) -> Any:
-            t0 = time.perf_counter()
+            t0 = CLOCK[0]()
             try:
                 return _f(*a, **k)
             finally:
-                totals[_l] += time.perf_counter() - t0
+                totals[_l] += CLOCK[0]() - t0
 
         setattr(owner, attr, wrapper)
     try:
@@ -61,11 +67,12 @@ def _timed(totals: dict[str, float], patches: list[tuple[Any, str, str]]) -> Ite
             setattr(owner, attr, original)
 
 
-def online(steps: int, tmp: Path) -> dict[str, float]:
+def online(steps: int, tmp: Path, device: str = "auto") -> dict[str, float]:
     """Updates/s of the default online run and the fraction of time per stage."""
     cfg = dataclasses.replace(
-        OnlineConfig(), steps=steps, rerun="none", progress=False, run_root=str(tmp), name="b"
-    )
+        OnlineConfig(), steps=steps, rerun="none", progress=False, run_root=str(tmp), name="b",
+        device=device,
+    )  # fmt: skip
     cfg = dataclasses.replace(cfg, eval_every=0, checkpoint_every=0)
     totals: dict[str, float] = defaultdict(float)
     patches = [
@@ -91,7 +98,7 @@ def online(steps: int, tmp: Path) -> dict[str, float]:
 def env_only(steps: int) -> float:
     """Env steps/s of the same team of envs with no identifier: the in-run baseline."""
     cfg = OnlineConfig()
-    done, t0 = 0, time.perf_counter()
+    done, t0 = 0, CLOCK[0]()
     episode = 0
     while done < steps:
         team = draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, episode), cfg.envs_per_update)
@@ -108,7 +115,7 @@ def env_only(steps: int) -> float:
                     win.window()
             done += 1
         episode += 1
-    return steps / (time.perf_counter() - t0)
+    return steps / (CLOCK[0]() - t0)
 
 
 def offline(tmp: Path, steps: int) -> float:
@@ -142,16 +149,24 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="online updates to time")
     parser.add_argument("--offline-steps", type=int, default=40)
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--device", default="auto", help="auto | cpu | cuda (as swarmgraph train)")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall")
     args = parser.parse_args()
+    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         base = env_only(args.steps)
-        on = online(args.steps, Path(tmp))
+        on = online(args.steps, Path(tmp), args.device)
         off = offline(Path(tmp), args.offline_steps)
     lines = [
         "# Training throughput",
         "",
-        f"Command: `.venv/bin/python benchmarks/training_throughput.py --steps {args.steps}`",
+        "Command: `"
+        + (f"PYTHONPATH={os.environ['PYTHONPATH']} " if os.environ.get("PYTHONPATH") else "")
+        + f".venv/bin/python benchmarks/training_throughput.py --steps {args.steps}"
+        + ("" if args.device == "auto" else f" --device {args.device}")
+        + ("" if args.clock == "wall" else f" --clock {args.clock}")
+        + "`",
         "",
         "| measure | value |",
         "| --- | ---: |",
