@@ -38,6 +38,7 @@ next window never backpropagates into the previous one.
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Callable
 from typing import Literal, overload
@@ -62,9 +63,17 @@ METHODS: tuple[str, ...] = ("auto", "cpp", "eager", "compile")
 """Back-ends of :func:`solve_graph` (module docstring)."""
 
 
+def _real_dtype(t: torch.Tensor) -> bool:
+    return not (t.is_complex() or t.dtype == torch.bool)
+
+
 def _check_param(
     x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor
 ) -> torch.Tensor:
+    if isinstance(x, bool) or (isinstance(x, torch.Tensor) and not _real_dtype(x)):
+        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
+    if not isinstance(x, torch.Tensor | numbers.Real):
+        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
     t = torch.as_tensor(x, dtype=like.dtype, device=like.device)
     if t.dim() == 0:
         t = t.expand(batch)
@@ -264,13 +273,17 @@ def solve_graph(
         (B, n, n) (or (n, n)) adjacency ``w_k = max(0, (Sᵀω_k − 2y)/(2β))`` of the last iteration,
         symmetric, non-negative, zero diagonal; and the state if ``return_state``.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
-    if not tol >= 0:
-        raise ValueError(f"tol must be >= 0, got {tol}")
     device = dist.device if isinstance(dist, torch.Tensor) else torch.device("cpu")
     backend = resolve_method(method, compiled, device)
     dist3, a, b, squeeze, neg = _validate(dist, alpha, beta, backend == "cpp")
+    if (
+        not isinstance(iterations, numbers.Integral)
+        or isinstance(iterations, bool)
+        or (iterations < 1)
+    ):
+        raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
     bsz, n = dist3.shape[0], dist3.shape[-1]
     lip = ((n - 1) / b).unsqueeze(-1)  # (B, 1)
     a1, inv2b = a.unsqueeze(-1), (0.5 / b).unsqueeze(-1)

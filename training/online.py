@@ -10,7 +10,9 @@ progress up to the checkpoint and continues exactly as an uninterrupted run woul
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,19 +24,25 @@ from tqdm import tqdm
 import envs
 from identifier import GraphIdentifier, SolverState, metrics
 
-from .checkpointing import Progress, load_training_state, save_training_state
-from .config import OnlineConfig, from_dict, to_dict
-from .heldout import WindowBatch, build_heldout, draw_team, evaluate, make_env
+from .checkpointing import CHECKPOINT_NAME, Progress, load_training_state, save_training_state
+from .config import OnlineConfig, to_dict
+from .heldout import WindowBatch, build_heldout, evaluate
 from .metrics_log import MetricsLog
+from .resume import resumed_config
 from .runtime import (
+    Interrupted,
+    RunLock,
+    StopSignals,
     atomic_write,
     episode_rng,
     model_generator,
+    new_run_dir,
     prepare_run_dir,
     resolve_device,
 )
 from .step import train_step
 from .validation import check_online
+from .windows import draw_team, make_env
 
 
 @dataclass
@@ -97,22 +105,31 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     device = resolve_device(cfg.device)
     if cfg.resume is not None:
         run_dir = Path(cfg.resume)
-        if not (run_dir / "config.json").is_file():
-            raise FileNotFoundError(f"resume {cfg.resume!r}: no config.json, not a run directory")
-        saved = json.loads((run_dir / "config.json").read_text())
-        cfg = from_dict(OnlineConfig, {**saved, "resume": cfg.resume, "steps": cfg.steps})
     else:
-        run_dir = Path(cfg.run_root) / cfg.run_name
+        run_dir, fresh = new_run_dir(cfg.run_root, cfg.name, cfg.run_name)
+        if fresh is not None:
+            cfg = dataclasses.replace(cfg, name=fresh)
     prepare_run_dir(run_dir)
-    text = json.dumps(to_dict(cfg), indent=2).encode()
-    atomic_write(run_dir / "config.json", lambda f: f.write(text))
+    with RunLock(run_dir):  # one trainer per run directory
+        if cfg.resume is not None:
+            cfg = resumed_config(cfg, run_dir)
+            check_online(cfg)
+        return _train(cfg, run_dir, device, logger)
 
+
+def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger) -> TrainResult:
     model = build_model(cfg, device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     average = parameter_average(model) if cfg.ema_decay > 0 else None
     progress, solver_state = Progress(), None
-    if cfg.resume is not None:
-        progress, solver_state, _ = load_training_state(run_dir, model, optimizer, average)
+    if cfg.resume is not None and (run_dir / CHECKPOINT_NAME).is_file():
+        progress, solver_state, _ = load_training_state(
+            run_dir, model, optimizer, average, config=cfg
+        )
+    elif cfg.resume is not None:
+        print(f"{run_dir}: no checkpoint yet; the run restarts from step 0", file=sys.stderr)
+    text = json.dumps(to_dict(cfg), indent=2).encode()
+    atomic_write(run_dir / "config.json", lambda f: f.write(text))
     log = MetricsLog(run_dir / "metrics.jsonl", resume_step=progress.step)
     heldout = build_heldout(
         cfg.env,
@@ -127,8 +144,12 @@ def train_online(cfg: OnlineConfig, *, logger=None) -> TrainResult:
     logger.log_config(to_dict(cfg))
     loop = _Loop(cfg, model, optimizer, device, heldout, logger, log, run_dir)
     loop.average, loop.progress, loop.solver_state = average, progress, solver_state
+    logged = log.logged(progress.step, "eval")  # resuming a finished run: its last eval row
+    if logged is not None:
+        loop.last_eval = {**logged, "step": progress.step}
     try:
-        loop.run()
+        with StopSignals() as loop.stop:  # SIGINT/SIGTERM: checkpoint at the next update
+            loop.run()
     finally:
         if own_logger:
             logger.close()
@@ -153,6 +174,7 @@ class _Loop:
         self.last_eval: dict[str, float] = {}
         self.solver_state: SolverState | None = None
         self.average: GraphIdentifier | None = None
+        self.stop: StopSignals | None = None
 
     def run(self) -> None:
         """Train from ``self.progress`` (and its warm start) to ``cfg.steps`` updates."""
@@ -196,7 +218,8 @@ class _Loop:
             env.close()
         if not self.last_eval or self.last_eval.get("step") != self.progress.step:
             self._evaluate()
-        self._checkpoint()
+        if self.progress.step != started_step:  # a finished run resumed has nothing to save
+            self._checkpoint()
 
     def _update(self, team, wins, t, bar, started, started_step) -> None:
         cfg = self.cfg
@@ -249,8 +272,13 @@ class _Loop:
             self._evaluate()
         if cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
             self._checkpoint()
+        if self.stop is not None and self.stop.requested is not None:
+            self._checkpoint()
+            bar.close()
+            raise Interrupted(self.stop.requested, step, self.run_dir)
 
     def _checkpoint(self) -> None:
+        self.log.sync()  # the rows the checkpoint covers are on disk before it is
         save_training_state(
             self.run_dir,
             self.model,
