@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from solver_tracking import DEGREE, tracking
 
 from identifier import SolverState, objective, solve_graph
 from identifier.edges import pairwise_sq_dists
 
 OUT = Path(__file__).parent / "results" / "solver.md"
-DEGREE = 5  # target degree of the tracking problem (θ set from the first window)
 FIRST_SOLVE = """
 import time; t0 = time.perf_counter()
 import torch; from identifier import solve_graph; from identifier.edges import pairwise_sq_dists
@@ -151,67 +151,6 @@ def cvxpy_vs_ours(n: int) -> tuple[float, float, int]:
     return t_cvx, t_ours, k
 
 
-def flock(n: int, steps: int, g: torch.Generator) -> torch.Tensor:
-    """(steps, n, 2) slowly drifting flock positions (m): common velocity + jitter + random walk."""
-    pos = torch.rand(n, 2, generator=g, dtype=torch.float64) * (n / 4.0) ** 0.5
-    vel = 0.5 * torch.randn(1, 2, generator=g, dtype=torch.float64) + 0.1 * torch.randn(
-        n, 2, generator=g, dtype=torch.float64
-    )
-    out = []
-    for _ in range(steps):
-        vel = vel + 0.05 * torch.randn(n, 2, generator=g, dtype=torch.float64)
-        pos = pos + 0.04 * vel
-        out.append(pos)
-    return torch.stack(out)
-
-
-def iters_to_gap(dist, a, b, f_star, start: SolverState, cap: int = 3000) -> int:
-    """Iterations of Algorithm 1 from ``start`` until the relative objective gap is ≤ 1e-3."""
-    st, k = start, 0
-    while k < cap:
-        step = 1 if k < 60 else 10
-        adj, st = solve_graph(dist, a, b, iterations=step, tol=0.0, state=st, return_state=True)
-        k += step
-        if float(objective(adj, dist, a, b)) - f_star <= 1e-3 * abs(f_star):
-            return k
-    return cap
-
-
-def tracking(n: int, windows: int) -> dict[str, list[int]]:
-    from identifier.solver import dual_init
-    from identifier.solver_knn import theta_for_degree
-
-    g = torch.Generator().manual_seed(0)
-    traj = flock(n, windows + 10, g)
-    res: dict[str, list[int]] = {"random": [], "1.5x kNN": [], "mean-field": [], "warm": []}
-    prev, a = None, None
-    for w in range(windows):
-        dist = pairwise_sq_dists(traj[w : w + 10].transpose(0, 1)[None])  # (1, n, n)
-        if a is None:
-            ys = torch.sort(dist, -1).values[..., 1:]
-            theta = float(theta_for_degree(ys, DEGREE))
-            a = b = 1.0 / theta
-        _, ref = solve_graph(dist, a, b, iterations=20000, tol=1e-10, return_state=True)
-        f_star = float(objective(solve_graph(dist, a, b, iterations=1, state=ref), dist, a, b))
-
-        def cold(lam: torch.Tensor) -> SolverState:
-            one = torch.ones(1, dtype=torch.float64)
-            return SolverState(lam, lam.clone(), one, one.long(), one.bool())
-
-        kth = torch.sort(dist, -1).values[..., DEGREE]
-        starts = {  # random: U[0, 1) in the normalised units of (1, 1, θY), as the authors' code
-            "random": cold(torch.rand(1, n, generator=g, dtype=torch.float64) / theta),
-            "1.5x kNN": cold(1.5 * kth),
-            "mean-field": cold(dual_init(dist, torch.tensor([a]), torch.tensor([b]))),
-        }
-        if prev is not None:
-            starts["warm"] = prev.restart()
-        for name, s in starts.items():
-            res[name].append(iters_to_gap(dist, a, b, f_star, s))
-        _, prev = solve_graph(dist, a, b, iterations=5000, tol=1e-6, return_state=True)
-    return res
-
-
 K_HI = {50: 2000, 200: 1000, 1000: 200, 3000: 60}  # iterations dwarf the fixed costs
 K_BWD = {50: 200, 200: 100, 1000: 20, 3000: 6}
 
@@ -236,28 +175,12 @@ def dense_rows(sizes: tuple[int, ...], device: torch.device) -> list[str]:
     return rows
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer windows")
-    parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--out", type=Path, default=OUT)
-    args = parser.parse_args()
-    device = torch.device(args.device)
-    torch.set_num_threads(1)
-    torch.set_flush_denormal(True)
-    for dtype in (torch.float32, torch.float64):  # compile outside the timed sections
-        solve_graph(problem(64, dtype, device), 1.0, 1.0, iterations=8, method="compile")
-    rows = dense_rows((200, 1000) if args.quick else (50, 200, 1000, 3000), device)
-    first = first_solve_s(3) if device.type == "cpu" else []
-    cv = []
-    for n in (50, 200):
-        t_cvx, t_ours, k = cvxpy_vs_ours(n)
-        cv.append(f"| {n} | {t_cvx * 1e3:.1f} | {t_ours * 1e3:.2f} ({k} iterations) "
-                  f"| {t_cvx / t_ours:.0f}× |")  # fmt: skip
-        print(cv[-1], flush=True)
-    tr = tracking(100 if args.quick else 200, 4 if args.quick else 8)
-    trows = [f"| {k} | {np.median(v):.0f} | {min(v)}–{max(v)} | {len(v)} |" for k, v in tr.items()]
-    flags = " --quick" if args.quick else ""
+def report(
+    quick: bool, device: torch.device, rows: list[str], first: list[float], cv: list[str],
+    trows: list[str],
+) -> str:  # fmt: skip
+    """The markdown of benchmarks/results/solver.md."""
+    flags = " --quick" if quick else ""
     flags += "" if device.type == "cpu" else f" --device {device}"
     first_line = (
         f"A fresh process's import + first n = 1000 solve (500 iterations, float32, default "
@@ -291,7 +214,7 @@ def main() -> None:
         *cv,
         "",
         "Iterations to a 1e-3 relative objective gap on sliding flocking windows "
-        f"(n = {100 if args.quick else 200}, 10-step windows sliding by one step, θ for degree "
+        f"(n = {100 if quick else 200}, 10-step windows sliding by one step, θ for degree "
         f"{DEGREE}; warm = previous window's final state with the momentum restarted):",
         "",
         "| dual start | median | range | windows |",
@@ -299,6 +222,31 @@ def main() -> None:
         *trows,
         "",
     ])  # fmt: skip
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer windows")
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--out", type=Path, default=OUT)
+    args = parser.parse_args()
+    device = torch.device(args.device)
+    torch.set_num_threads(1)
+    torch.set_flush_denormal(True)
+    for dtype in (torch.float32, torch.float64):  # compile outside the timed sections
+        solve_graph(problem(64, dtype, device), 1.0, 1.0, iterations=8, method="compile")
+    rows = dense_rows((200, 1000) if args.quick else (50, 200, 1000, 3000), device)
+    first = first_solve_s(3) if device.type == "cpu" else []
+    cv = []
+    for n in (50, 200):
+        t_cvx, t_ours, k = cvxpy_vs_ours(n)
+        cv.append(f"| {n} | {t_cvx * 1e3:.1f} | {t_ours * 1e3:.2f} ({k} iterations) "
+                  f"| {t_cvx / t_ours:.0f}× |")  # fmt: skip
+        print(cv[-1], flush=True)
+    tr = tracking(100 if args.quick else 200, 4 if args.quick else 8)
+    trows = [f"| {k} | {np.median(v):.0f} | {min(v)}–{max(v)} | {len(v)} |" for k, v in tr.items()]
+    text = report(args.quick, device, rows, first, cv, trows)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
     print(text)

@@ -39,15 +39,15 @@ next window never backpropagates into the previous one.
 from __future__ import annotations
 
 import numbers
-import warnings
 from collections.abc import Callable
 from typing import Literal, overload
 
 import torch
 
-from identifier import native, solver_native
 from identifier import solver_kernels as K
-from identifier.edges import as_batched, check_finite, check_square, offdiag_mask
+from identifier import solver_native
+from identifier.edges import as_batched, offdiag_mask
+from identifier.solver_input import METHODS, Method, resolve_method, validate
 from identifier.solver_state import (
     SolverState,
     drive,
@@ -57,80 +57,6 @@ from identifier.solver_state import (
 )
 
 __all__ = ["METHODS", "Method", "SolverState", "dual_init", "objective", "solve_graph"]
-
-Method = Literal["auto", "cpp", "eager", "compile"]
-METHODS: tuple[str, ...] = ("auto", "cpp", "eager", "compile")
-"""Back-ends of :func:`solve_graph` (module docstring)."""
-
-
-def _real_dtype(t: torch.Tensor) -> bool:
-    return not (t.is_complex() or t.dtype == torch.bool)
-
-
-def _check_param(
-    x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor
-) -> torch.Tensor:
-    if isinstance(x, bool) or (isinstance(x, torch.Tensor) and not _real_dtype(x)):
-        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
-    if not isinstance(x, torch.Tensor | numbers.Real):
-        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
-    t = torch.as_tensor(x, dtype=like.dtype, device=like.device)
-    if t.dim() == 0:
-        t = t.expand(batch)
-    if t.shape != (batch,):
-        raise ValueError(f"{name} must be a scalar or have shape ({batch},), got {tuple(t.shape)}")
-    if bool((torch.isfinite(t) & (t > 0)).all()):  # one sync for the common, valid case
-        return t
-    check_finite(t, name)
-    raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
-
-
-def _dist_stats(d: torch.Tensor, neg: torch.Tensor | None) -> tuple[float, float, float, float]:
-    """(non-finite count, min, max |d|, max |d − dᵀ|) of (B, n, n) ``d`` in one pass; with
-    ``neg`` (native path only) also writes ``−(d + dᵀ)`` with ``−inf`` on the diagonal."""
-    if neg is not None:
-        out = torch.empty(4, dtype=torch.float64)
-        bsz, n = d.shape[0], d.shape[-1]
-        native.call("dense_stats", d.dtype, d, bsz, n, neg, out)
-        bad, low, scale, asym = out.tolist()
-        return bad, low, scale, asym
-    bad = float((~torch.isfinite(d)).sum())
-    if bad:
-        return bad, 0.0, 0.0, 0.0
-    asym = (d - d.transpose(1, 2)).abs().amax()
-    low, scale, asym = torch.stack([d.min(), d.abs().amax(), asym]).tolist()
-    return 0.0, low, scale, asym
-
-
-def _validate(
-    dist: torch.Tensor, alpha: float | torch.Tensor, beta: float | torch.Tensor, native_path: bool
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool, torch.Tensor | None]:
-    """Checked (B, n, n) dist, (B,) α and β, whether a batch axis was added, and (native path)
-    the solver's ``neg = −2Y`` written by the same pass that checked ``dist``."""
-    if not isinstance(dist, torch.Tensor):
-        raise ValueError(f"dist must be a torch.Tensor, got {type(dist).__name__}")
-    if dist.dtype not in (torch.float32, torch.float64):
-        raise ValueError(f"dist must be float32 or float64, got {dist.dtype}")
-    dist3, squeeze = as_batched(dist, "dist")
-    check_square(dist3, "dist")
-    n = dist3.shape[-1]
-    if n < 2:
-        raise ValueError(f"dist must describe at least 2 nodes, got n = {n}")
-    d = dist3.detach()
-    neg = None
-    if native_path:
-        d = d.contiguous()
-        neg = torch.empty_like(d)
-    bad, low, scale, asym = _dist_stats(d, neg)
-    if bad:
-        check_finite(dist3, "dist")
-    if low < 0:
-        raise ValueError(f"dist must be non-negative (squared distances), got minimum {low}")
-    if asym > 16 * torch.finfo(dist3.dtype).eps * max(scale, 1e-30):
-        raise ValueError(f"dist must be symmetric, got max |dist - distᵀ| = {asym}")
-    a = _check_param(alpha, "alpha", dist3.shape[0], dist3)
-    b = _check_param(beta, "beta", dist3.shape[0], dist3)
-    return dist3, a, b, squeeze, neg
 
 
 @torch.no_grad()
@@ -171,33 +97,30 @@ def _eager_dense(neg: torch.Tensor, inv2b: torch.Tensor) -> Callable[[torch.Tens
     return degree
 
 
-def resolve_method(method: str | None, compiled: bool | str | None, device: torch.device) -> str:
-    """The back-end to run: ``method``, or the deprecated ``compiled`` spelling of it.
-
-    ``compiled=False`` (the old default) means ``"auto"``; ``True`` and ``"cpp"`` mean
-    ``"compile"`` and ``"cpp"`` with a ``DeprecationWarning``.
-    """
-    if compiled is not None and compiled is not False:
-        if compiled is not True and compiled != "cpp":
-            raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
-        if method is not None:
-            raise ValueError(f"pass method or compiled, not both (method={method!r})")
-        method = "compile" if compiled is True else "cpp"
-        warnings.warn(
-            f"solve_graph(compiled={compiled!r}) is deprecated: use method={method!r}",
-            DeprecationWarning,
-            stacklevel=3,
-        )
-    method = "auto" if method is None else method
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if method == "auto":
-        return "cpp" if device.type == "cpu" and native.available() else "eager"
-    if method == "cpp":
-        if device.type != "cpu":
-            raise ValueError(f"method='cpp' runs on CPU tensors, got a tensor on {device}")
-        native.require()
-    return method
+def _solve_torch(
+    st: K.Loop, neg: torch.Tensor, dist3: torch.Tensor, a1: torch.Tensor, inv2b: torch.Tensor,
+    lip: torch.Tensor, tol2: torch.Tensor, iterations: int, grad_iterations: int | None,
+    needs_grad: bool, compiled: bool,
+) -> tuple[K.Loop, torch.Tensor, torch.Tensor]:  # fmt: skip
+    """The eager / ``torch.compile`` back-ends of :func:`solve_graph`: (loop, iterations, adj)."""
+    inv2b_c = inv2b.detach()
+    dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, with autograd
+    st, iters = drive(
+        st,
+        needs_grad=needs_grad,
+        iterations=iterations,
+        grad_iterations=grad_iterations,
+        degree_nograd=_eager_dense(neg, inv2b_c),
+        degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
+        block=("dense", (neg, inv2b_c)) if compiled else None,
+        alpha=a1,
+        lip=lip,
+        tol2=tol2,
+    )
+    if needs_grad:
+        return st, iters, K.DensePrimal.apply(st.omega_used, dist2, inv2b)
+    with torch.no_grad():
+        return st, iters, K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
 
 
 @overload
@@ -275,7 +198,7 @@ def solve_graph(
     """
     device = dist.device if isinstance(dist, torch.Tensor) else torch.device("cpu")
     backend = resolve_method(method, compiled, device)
-    dist3, a, b, squeeze, neg = _validate(dist, alpha, beta, backend == "cpp")
+    dist3, a, b, squeeze, neg = validate(dist, alpha, beta, backend == "cpp")
     if (
         not isinstance(iterations, numbers.Integral)
         or isinstance(iterations, bool)
@@ -292,7 +215,6 @@ def solve_graph(
     needs_grad = torch.is_grad_enabled() and any(
         isinstance(t, torch.Tensor) and t.requires_grad for t in (dist3, a, b)
     )
-    inv2b_c = inv2b.detach()
     if neg is None:
         with torch.no_grad():
             neg = -(dist3 + dist3.transpose(1, 2))  # −2Y, exactly symmetric
@@ -303,24 +225,10 @@ def solve_graph(
             grad_iterations=grad_iterations, needs_grad=needs_grad,
         )  # fmt: skip
     else:
-        dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, with autograd
-        st, iters = drive(
-            st,
-            needs_grad=needs_grad,
-            iterations=iterations,
-            grad_iterations=grad_iterations,
-            degree_nograd=_eager_dense(neg, inv2b_c),
-            degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
-            block=("dense", (neg, inv2b_c)) if backend == "compile" else None,
-            alpha=a1,
-            lip=lip,
-            tol2=tol2,
-        )
-        if needs_grad:
-            adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b)
-        else:
-            with torch.no_grad():
-                adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
+        st, iters, adj = _solve_torch(
+            st, neg, dist3, a1, inv2b, lip, tol2, iterations, grad_iterations, needs_grad,
+            backend == "compile",
+        )  # fmt: skip
     if not bool(torch.isfinite(adj.detach()).all()):
         raise FloatingPointError("solve_graph produced a non-finite adjacency")
     adj = adj.squeeze(0) if squeeze else adj

@@ -20,8 +20,8 @@ import torch
 from identifier import knn_native, solver_native
 from identifier import solver_kernels as K
 from identifier.edges import check_finite
-from identifier.knn import knn_from_dist, knn_points
-from identifier.solver import Method, resolve_method
+from identifier.knn_table import candidates, table, table_slots
+from identifier.solver_input import Method, resolve_method
 from identifier.solver_state import SolverState, drive, finish_state, mean_field_init, start
 
 __all__ = ["SparseGraph", "solve_graph_knn", "theta_for_degree", "to_dense"]
@@ -89,38 +89,6 @@ def theta_for_degree(ys: torch.Tensor, k: int) -> torch.Tensor:
     ok = torch.isfinite(log_lo) & torch.isfinite(log_hi)
     mid = torch.where(ok, 0.5 * (log_lo + log_hi), 0.0)
     return torch.exp(mid.sum(-1) / ok.sum(-1).clamp_min(1))
-
-
-def _edges(idx: torch.Tensor, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, n, k′) neighbour ids -> unique symmetrised edges (lo, hi) in global ids b·n + i."""
-    bsz, _, kp = idx.shape
-    base = (torch.arange(bsz, device=idx.device) * n).view(-1, 1, 1)
-    src = (torch.arange(n, device=idx.device).view(1, -1, 1) + base).expand(bsz, n, kp)
-    dst = idx + base
-    lo, hi = torch.minimum(src, dst).flatten(), torch.maximum(src, dst).flatten()
-    key = torch.unique(lo * (bsz * n) + hi)
-    return key // (bsz * n), key % (bsz * n)
-
-
-def _table(
-    lo: torch.Tensor, hi: torch.Tensor, y2: torch.Tensor, bsz: int, n: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Candidate table: (B, n, K) −2y (−inf padding), local neighbour ids, (B, 1) max c_i + c_j."""
-    src, dst, val = torch.cat([lo, hi]), torch.cat([hi, lo]), torch.cat([y2, y2])
-    perm = torch.argsort(src, stable=True)
-    src, dst, val = src[perm], dst[perm], val[perm]
-    count = torch.bincount(src, minlength=bsz * n)
-    width = int(count.max())
-    rank = torch.arange(src.numel(), device=src.device) - (torch.cumsum(count, 0) - count)[src]
-    own = torch.arange(bsz * n, device=src.device)
-    nbr = (own % n).unsqueeze(1).repeat(1, width)
-    nbr[src, rank] = dst % n
-    neg = val.new_full((bsz * n, width), -float("inf")).index_put((src, rank), -val)
-    pair = (count[lo] + count[hi]).to(y2.dtype)
-    cmax = torch.zeros(bsz, dtype=y2.dtype, device=y2.device).scatter_reduce(
-        0, lo // n, pair, "amax"
-    )
-    return neg.view(bsz, n, width), nbr.view(bsz, n, width), cmax.clamp_min(1.0).unsqueeze(-1)
 
 
 def _weights(
@@ -216,20 +184,8 @@ def _solve_table(
 ) -> SparseGraph:  # fmt: skip
     """The torch-built candidate table path of :func:`solve_graph_knn`."""
     bsz, n = x.shape[0], x.shape[1]
-    if is_points:
-        idx = torch.stack([knn_points(x[b].detach(), k_prime)[0] for b in range(bsz)])
-    else:
-        idx = knn_from_dist(x, k_prime)[0]
-    lo, hi = _edges(idx, n)
-    if is_points:
-        flat = x.reshape(bsz * n, -1)
-        y2 = 2.0 * ((flat[lo] - flat[hi]) ** 2).sum(-1)
-    else:
-        flat = x.reshape(-1)
-        li, hj = lo % n, hi % n
-        b = lo // n
-        y2 = flat[b * n * n + li * n + hj] + flat[b * n * n + hj * n + li]
-    neg, nbr, cmax = _table(lo, hi, y2.detach(), bsz, n)
+    lo, hi, y2 = candidates(x, is_points, k_prime)
+    neg, nbr, cmax = table(lo, hi, y2.detach(), bsz, n)
     ys = torch.sort(-0.5 * neg, dim=-1).values
     ys = torch.cat([ys, ys.new_full((bsz, n, 1), float("inf"))], -1)
     if ab is None:
@@ -244,7 +200,7 @@ def _solve_table(
     neg_g = neg
     if needs_grad:  # differentiable table: same layout, values gathered with autograd
         neg_g = torch.full_like(neg, -float("inf")).view(bsz * n, -1)
-        neg_g = neg_g.index_put(_table_slots(lo, hi, bsz, n), -torch.cat([y2, y2]))
+        neg_g = neg_g.index_put(table_slots(lo, hi, bsz, n), -torch.cat([y2, y2]))
         neg_g = neg_g.view_as(neg)
     inv2b_c = inv2b.detach()
     nograd_loop = None
@@ -279,18 +235,3 @@ def _solve_table(
     return SparseGraph(
         torch.stack([lo, hi]), w, n, bsz, a.detach(), b_.detach(), finish_state(st, iters), batched
     )
-
-
-def _table_slots(
-    lo: torch.Tensor, hi: torch.Tensor, bsz: int, n: int
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """(row, column) of each directed edge ``cat([lo→hi, hi→lo])`` in :func:`_table`'s table."""
-    src = torch.cat([lo, hi])
-    perm = torch.argsort(src, stable=True)
-    count = torch.bincount(src, minlength=bsz * n)
-    rank_sorted = (
-        torch.arange(src.numel(), device=src.device) - (torch.cumsum(count, 0) - count)[src[perm]]
-    )
-    rank = torch.empty_like(rank_sorted)
-    rank[perm] = rank_sorted
-    return src, rank
