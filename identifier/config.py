@@ -111,7 +111,8 @@ class IdentifierConfig:
     solver_iterations: int = 500
     """Iteration cap K of Algorithm 1."""
     solver_tol: float = 1e-5
-    """Relative dual-change tolerance ε of Algorithm 1 (the paper's 1e-5)."""
+    """Tolerance ε of Algorithm 1's stopping test: the relative KKT residual in degree space
+    (scale-free; see identifier.solver)."""
     grad_iterations: int | None = 20
     """Final solver iterations that carry gradient (None, or more than K: all K)."""
     solver_knn: int | None = None

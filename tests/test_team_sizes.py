@@ -21,7 +21,11 @@ def _team(sizes: tuple[int, ...] = (3, 5, 8), **kw: object) -> envs.TeamSizes:
 
 
 def test_pettingzoo_suite_and_seeding() -> None:
-    run_pettingzoo_suite(lambda **kw: _team(**kw))
+    # PettingZoo's max_cycles_test resets unseeded and asserts that the *median* agent of
+    # possible_agents acts max_cycles + 1 times: that holds only for teams of at least half
+    # the possible agents, so the suite runs with sizes (5, 7, 8) of 8 (with (3, 5, 8) a draw
+    # of 3 failed it about one run in five).
+    run_pettingzoo_suite(lambda **kw: _team((5, 7, 8), **kw))
     assert rollouts_equal(seeded_rollout(_team(), 3, 60), seeded_rollout(_team(), 3, 60))
 
 
