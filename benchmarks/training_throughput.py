@@ -1,6 +1,7 @@
 """Online and offline training throughput, with where the time of an online update goes.
 
-    .venv/bin/python benchmarks/training_throughput.py [--steps 300] [--out PATH]
+    .venv/bin/python benchmarks/training_throughput.py [--steps 300] [--clock wall|cpu]
+        [--device auto|cpu|cuda] [--out PATH]
 
 Online: the default `swarmgraph train` configuration (flocking, 4 envs per update,
 n ∈ {10, 20, 30}) for ``--steps`` updates, no Rerun sink, with wall time attributed to the env
@@ -8,13 +9,17 @@ n ∈ {10, 20, 30}) for ``--steps`` updates, no Rerun sink, with wall time attri
 optimiser (Adam + parameter average) and the rest (metrics, logging). The baseline measured
 in the same run is the env alone: the same team of envs stepped with no identifier.
 
-Offline: `swarmgraph train-offline` on a freshly recorded flocking dataset, windows/s.
+Offline: `swarmgraph train-offline` on a freshly recorded flocking dataset, windows/s (its own
+wall clock). ``--clock cpu`` times the online stages and the env baseline in process CPU time
+(steadier on a shared machine). Run it against another revision's code with
+``PYTHONPATH=<that tree>`` (the script only imports the project's packages).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -35,6 +40,7 @@ from training.record import RecordConfig, record
 from training.windows import EpisodeConfig, Team, draw_team
 
 RESULTS = Path(__file__).resolve().parent / "results" / "training_throughput.md"
+CLOCK = [time.perf_counter]  # --clock cpu: time.process_time (one torch thread)
 
 
 @contextmanager
@@ -46,11 +52,11 @@ def _timed(totals: dict[str, float], patches: list[tuple[Any, str, str]]) -> Ite
         saved.append((owner, attr, original))
 
         def wrapper(*a: Any, _f: Callable = original, _l: str = label, **k: Any) -> Any:
-            t0 = time.perf_counter()
+            t0 = CLOCK[0]()
             try:
                 return _f(*a, **k)
             finally:
-                totals[_l] += time.perf_counter() - t0
+                totals[_l] += CLOCK[0]() - t0
 
         setattr(owner, attr, wrapper)
     try:
@@ -60,11 +66,12 @@ def _timed(totals: dict[str, float], patches: list[tuple[Any, str, str]]) -> Ite
             setattr(owner, attr, original)
 
 
-def online(steps: int, tmp: Path) -> dict[str, float]:
+def online(steps: int, tmp: Path, device: str = "auto") -> dict[str, float]:
     """Updates/s of the default online run and the fraction of time per stage."""
     cfg = dataclasses.replace(
-        OnlineConfig(), steps=steps, rerun="none", progress=False, run_root=str(tmp), name="b"
-    )
+        OnlineConfig(), steps=steps, rerun="none", progress=False, run_root=str(tmp), name="b",
+        device=device,
+    )  # fmt: skip
     cfg = dataclasses.replace(cfg, eval_every=0, checkpoint_every=0)
     totals: dict[str, float] = defaultdict(float)
     patches = [
@@ -78,7 +85,8 @@ def online(steps: int, tmp: Path) -> dict[str, float]:
     ]
     with _timed(totals, patches):
         result = train_online(cfg)
-    loop = result.seconds["loop"]  # the training loop without its held-out evaluation
+    # The training loop without its held-out evaluation, on the clock the stages are timed by.
+    loop = result.seconds["loop_cpu" if CLOCK[0] is time.process_time else "loop"]
     totals["rest"] = loop - sum(totals.values())
     out = {"updates_per_s": steps / loop, "loop_s": loop}
     out.update({f"frac {k}": v / loop for k, v in totals.items()})
@@ -90,7 +98,7 @@ def env_only(steps: int) -> float:
     online loop's `training.windows.Team`, its windows cut and nothing else)."""
     cfg = OnlineConfig()
     team = Team(cfg.env, length=cfg.window, target=cfg.target, max_cycles=cfg.episodes.max_cycles)
-    done, t0 = 0, time.perf_counter()
+    done, t0 = 0, CLOCK[0]()
     episode = 0
     while done < steps:
         team.start(draw_team(cfg.env, cfg.episodes, episode_rng(cfg.seed, episode),
@@ -102,7 +110,7 @@ def env_only(steps: int) -> float:
             done += 1
         episode += 1
     team.close()
-    return steps / (time.perf_counter() - t0)
+    return steps / (CLOCK[0]() - t0)
 
 
 def offline(tmp: Path, steps: int) -> float:
@@ -136,16 +144,24 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="online updates to time")
     parser.add_argument("--offline-steps", type=int, default=40)
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--device", default="auto", help="auto | cpu | cuda (as swarmgraph train)")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall")
     args = parser.parse_args()
+    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         base = env_only(args.steps)
-        on = online(args.steps, Path(tmp))
+        on = online(args.steps, Path(tmp), args.device)
         off = offline(Path(tmp), args.offline_steps)
     lines = [
         "# Training throughput",
         "",
-        f"Command: `.venv/bin/python benchmarks/training_throughput.py --steps {args.steps}`",
+        "Command: `"
+        + (f"PYTHONPATH={os.environ['PYTHONPATH']} " if os.environ.get("PYTHONPATH") else "")
+        + f".venv/bin/python benchmarks/training_throughput.py --steps {args.steps}"
+        + ("" if args.device == "auto" else f" --device {args.device}")
+        + ("" if args.clock == "wall" else f" --clock {args.clock}")
+        + "`",
         "",
         "| measure | value |",
         "| --- | ---: |",

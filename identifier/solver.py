@@ -10,12 +10,21 @@ over the half-vectorisation ``w = vech(W)``; in matrix form that is
 
 ``S`` is never built: ``(Sᵀλ)_ij = λ_i + λ_j`` is a broadcast and ``S w = W 1`` a row sum.
 
-Speed: without autograd the loop runs either eagerly (pre-allocated buffers, ≈4 passes over an
-n² buffer per iteration) or, with ``compiled=True``, as ``torch.compile``'d blocks of
-:data:`~identifier.solver_kernels.BLOCK` iterations that fuse each iteration into one pass over
-``2Y`` (see :mod:`identifier.solver_kernels`), or, with ``compiled="cpp"``, entirely in a C++
-kernel (:mod:`identifier.solver_cpp`; one pass over the upper triangle of ``2Y``). All give the
-same iterates (up to the summation order of the row sums).
+Back-ends (``method``): ``"cpp"`` runs the loop in the native kernels of
+:mod:`identifier.solver_native` (built at install time; one pass over the upper triangle of
+``2Y`` per iteration, and the recorded iterations' forward and backward passes as one autograd
+function); ``"eager"`` runs torch operations on pre-allocated buffers (≈4 passes over an n²
+buffer per iteration); ``"compile"`` runs ``torch.compile``'d blocks of
+:data:`~identifier.solver_kernels.BLOCK` iterations (the recorded iterations stay eager).
+``"auto"`` (the default) is ``"cpp"`` on CPU tensors when the native library is available and
+``"eager"`` otherwise (CUDA tensors, or no compiler: then with one warning). All give the same
+iterates up to the summation order of the row sums.
+
+Stopping test (every back-end): an item stops when its relative KKT residual
+``√(mean_i (d_i/u_i − 1)²)`` is below ``tol``, where ``d`` are the degrees of the graph the
+iteration reads out and ``u_i = α/λ_i`` the degrees the dual point asks for (equal at the
+optimum). It is scale-free, unlike a relative change of λ (whose step ``1/L`` does not follow the
+units of Y), and a node left isolated contributes 1 to the mean of squares.
 
 Gradient flow (``grad_iterations``): with ``None`` every iteration is recorded by autograd (exact
 unrolled gradient; a custom autograd function saves only a bool mask, ≈1 byte per pair per
@@ -36,7 +45,9 @@ from typing import Literal, overload
 import torch
 
 from identifier import solver_kernels as K
-from identifier.edges import as_batched, check_finite, check_square, offdiag_mask
+from identifier import solver_native
+from identifier.edges import as_batched, offdiag_mask
+from identifier.solver_input import METHODS, Method, resolve_method, validate
 from identifier.solver_state import (
     SolverState,
     drive,
@@ -45,55 +56,7 @@ from identifier.solver_state import (
     start,
 )
 
-__all__ = ["SolverState", "dual_init", "objective", "solve_graph"]
-
-
-def _real_dtype(t: torch.Tensor) -> bool:
-    return not (t.is_complex() or t.dtype == torch.bool)
-
-
-def _check_param(
-    x: float | torch.Tensor, name: str, batch: int, like: torch.Tensor
-) -> torch.Tensor:
-    if isinstance(x, bool) or (isinstance(x, torch.Tensor) and not _real_dtype(x)):
-        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
-    if not isinstance(x, torch.Tensor | numbers.Real):
-        raise ValueError(f"{name} must be a real number or tensor, got {x!r}")
-    t = torch.as_tensor(x, dtype=like.dtype, device=like.device)
-    if t.dim() == 0:
-        t = t.expand(batch)
-    if t.shape != (batch,):
-        raise ValueError(f"{name} must be a scalar or have shape ({batch},), got {tuple(t.shape)}")
-    check_finite(t, name)
-    if bool((t <= 0).any()):
-        raise ValueError(f"{name} must be > 0, got {t.detach().min().item()}")
-    return t
-
-
-def _validate(
-    dist: torch.Tensor, alpha: float | torch.Tensor, beta: float | torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
-    if not isinstance(dist, torch.Tensor):
-        raise ValueError(f"dist must be a torch.Tensor, got {type(dist).__name__}")
-    if dist.dtype not in (torch.float32, torch.float64):
-        raise ValueError(f"dist must be float32 or float64, got {dist.dtype}")
-    dist3, squeeze = as_batched(dist, "dist")
-    check_square(dist3, "dist")
-    n = dist3.shape[-1]
-    if n < 2:
-        raise ValueError(f"dist must describe at least 2 nodes, got n = {n}")
-    check_finite(dist3, "dist")
-    low = dist3.detach().min().item()
-    if low < 0:
-        raise ValueError(f"dist must be non-negative (squared distances), got minimum {low}")
-    d = dist3.detach()
-    asym = (d - d.transpose(1, 2)).abs().amax().item()
-    scale = d.abs().amax().item()
-    if asym > 16 * torch.finfo(dist3.dtype).eps * max(scale, 1e-30):
-        raise ValueError(f"dist must be symmetric, got max |dist - distᵀ| = {asym}")
-    a = _check_param(alpha, "alpha", dist3.shape[0], dist3)
-    b = _check_param(beta, "beta", dist3.shape[0], dist3)
-    return dist3, a, b, squeeze
+__all__ = ["METHODS", "Method", "SolverState", "dual_init", "objective", "solve_graph"]
 
 
 @torch.no_grad()
@@ -134,15 +97,30 @@ def _eager_dense(neg: torch.Tensor, inv2b: torch.Tensor) -> Callable[[torch.Tens
     return degree
 
 
-def _block(
-    compiled: bool | str, neg: torch.Tensor, inv2b: torch.Tensor
-) -> tuple[str, tuple[torch.Tensor, ...]] | None:
-    """The ``block`` argument of :func:`~identifier.solver_state.drive` for ``compiled``."""
-    if compiled == "cpp":
-        return ("cpp", (neg, inv2b))
-    if compiled is True or compiled is False:
-        return ("dense", (neg, inv2b)) if compiled else None
-    raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
+def _solve_torch(
+    st: K.Loop, neg: torch.Tensor, dist3: torch.Tensor, a1: torch.Tensor, inv2b: torch.Tensor,
+    lip: torch.Tensor, tol2: torch.Tensor, iterations: int, grad_iterations: int | None,
+    needs_grad: bool, compiled: bool,
+) -> tuple[K.Loop, torch.Tensor, torch.Tensor]:  # fmt: skip
+    """The eager / ``torch.compile`` back-ends of :func:`solve_graph`: (loop, iterations, adj)."""
+    inv2b_c = inv2b.detach()
+    dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, with autograd
+    st, iters = drive(
+        st,
+        needs_grad=needs_grad,
+        iterations=iterations,
+        grad_iterations=grad_iterations,
+        degree_nograd=_eager_dense(neg, inv2b_c),
+        degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
+        block=("dense", (neg, inv2b_c)) if compiled else None,
+        alpha=a1,
+        lip=lip,
+        tol2=tol2,
+    )
+    if needs_grad:
+        return st, iters, K.DensePrimal.apply(st.omega_used, dist2, inv2b)
+    with torch.no_grad():
+        return st, iters, K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
 
 
 @overload
@@ -155,7 +133,8 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool | Literal["cpp"] = ...,
+    method: Method | None = ...,
+    compiled: bool | Literal["cpp"] | None = ...,
     return_state: Literal[False] = ...,
 ) -> torch.Tensor: ...
 
@@ -170,7 +149,8 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    compiled: bool | Literal["cpp"] = ...,
+    method: Method | None = ...,
+    compiled: bool | Literal["cpp"] | None = ...,
     return_state: Literal[True],
 ) -> tuple[torch.Tensor, SolverState]: ...
 
@@ -184,7 +164,8 @@ def solve_graph(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    compiled: bool | Literal["cpp"] = False,
+    method: Method | None = None,
+    compiled: bool | Literal["cpp"] | None = None,
     return_state: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, SolverState]:
     """Solve the log-degree graph-learning problem with Algorithm 1, batched and differentiable.
@@ -195,27 +176,29 @@ def solve_graph(
         alpha: scalar or (B,) log-barrier weight α > 0.
         beta: scalar or (B,) ridge weight β > 0 (convention of the module docstring).
         iterations: iteration cap K.
-        tol: per-item stop when ``‖λ_k − λ_{k−1}‖/‖λ_{k−1}‖ < tol``; stopped items freeze.
+        tol: per-item stop when the relative KKT residual (module docstring) is below ``tol``;
+            stopped items freeze. ``converged`` in the state says which items met it.
         state: warm start from a previous :class:`SolverState` (same B and n). It is continued
             exactly (momentum included); call ``state.restart()`` first for a changed problem.
             ``None`` starts from :func:`dual_init`.
         grad_iterations: how many final iterations carry gradient (``None`` = all); see the module
             docstring. Ignored when autograd is off or no input requires grad.
-        compiled: run the no-grad iterations as ``torch.compile``'d fused blocks (one pass over
-            ``2Y`` per iteration; the first call per dtype compiles for seconds; falls back to
-            eager with a warning if compilation fails). Up to ``BLOCK − 1`` surplus iterations
-            are computed and discarded at the end of a call, never applied. ``"cpp"``: run the
-            whole no-grad loop in the C++ kernel of :mod:`identifier.solver_cpp` (built on first
-            use, tens of seconds, cached on disk by torch; same iterates up to the summation
-            order; raises ``RuntimeError`` if it cannot be built). The recorded
-            (``grad_iterations``) tail always runs in torch.
+        method: ``"auto"`` (default), ``"cpp"``, ``"eager"`` or ``"compile"`` (module
+            docstring). ``"cpp"`` raises ``RuntimeError`` where the native library is unavailable
+            and ``ValueError`` for CUDA tensors. ``"compile"`` compiles on its first call per
+            dtype (seconds) and falls back to eager with a warning if compilation fails; up to
+            ``BLOCK − 1`` surplus iterations are computed and discarded, never applied.
+        compiled: deprecated spelling of ``method``: ``False`` = ``"auto"``, ``True`` =
+            ``"compile"``, ``"cpp"`` = ``"cpp"``.
         return_state: also return the :class:`SolverState`.
 
     Returns:
         (B, n, n) (or (n, n)) adjacency ``w_k = max(0, (Sᵀω_k − 2y)/(2β))`` of the last iteration,
         symmetric, non-negative, zero diagonal; and the state if ``return_state``.
     """
-    dist3, a, b, squeeze = _validate(dist, alpha, beta)
+    device = dist.device if isinstance(dist, torch.Tensor) else torch.device("cpu")
+    backend = resolve_method(method, compiled, device)
+    dist3, a, b, squeeze, neg = validate(dist, alpha, beta, backend == "cpp")
     if (
         not isinstance(iterations, numbers.Integral)
         or isinstance(iterations, bool)
@@ -225,7 +208,6 @@ def solve_graph(
     if not tol >= 0:
         raise ValueError(f"tol must be >= 0, got {tol}")
     bsz, n = dist3.shape[0], dist3.shape[-1]
-    dist2 = dist3 + dist3.transpose(1, 2)  # = 2Y, exactly symmetric
     lip = ((n - 1) / b).unsqueeze(-1)  # (B, 1)
     a1, inv2b = a.unsqueeze(-1), (0.5 / b).unsqueeze(-1)
     tol2 = torch.full((bsz, 1), tol * tol, dtype=dist3.dtype, device=dist3.device)
@@ -233,26 +215,20 @@ def solve_graph(
     needs_grad = torch.is_grad_enabled() and any(
         isinstance(t, torch.Tensor) and t.requires_grad for t in (dist3, a, b)
     )
-    neg = -dist2.detach()
-    neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
-    inv2b_c = inv2b.detach()
-    st, iters = drive(
-        st,
-        needs_grad=needs_grad,
-        iterations=iterations,
-        grad_iterations=grad_iterations,
-        degree_nograd=_eager_dense(neg, inv2b_c),
-        degree_grad=lambda om: K.DenseDegree.apply(om, dist2, inv2b),
-        block=_block(compiled, neg, inv2b_c),
-        alpha=a1,
-        lip=lip,
-        tol2=tol2,
-    )
-    if needs_grad:
-        adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b)
-    else:
+    if neg is None:
         with torch.no_grad():
-            adj = K.DensePrimal.apply(st.omega_used, dist2, inv2b_c)
+            neg = -(dist3 + dist3.transpose(1, 2))  # −2Y, exactly symmetric
+            neg.diagonal(dim1=1, dim2=2).fill_(-float("inf"))
+    if backend == "cpp":
+        st, iters, adj = solver_native.solve_dense(
+            st, neg, dist3, a1, inv2b, lip, tol2, iterations=iterations,
+            grad_iterations=grad_iterations, needs_grad=needs_grad,
+        )  # fmt: skip
+    else:
+        st, iters, adj = _solve_torch(
+            st, neg, dist3, a1, inv2b, lip, tol2, iterations, grad_iterations, needs_grad,
+            backend == "compile",
+        )  # fmt: skip
     if not bool(torch.isfinite(adj.detach()).all()):
         raise FloatingPointError("solve_graph produced a non-finite adjacency")
     adj = adj.squeeze(0) if squeeze else adj

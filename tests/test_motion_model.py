@@ -38,6 +38,14 @@ def test_output_is_a_graph() -> None:
     assert (torch.diagonal(adj, dim1=1, dim2=2) == 0).all()
 
 
+@pytest.mark.parametrize(("n", "d"), [(2, 12), (3, 3), (70, 8)])
+def test_any_team_size_and_short_windows(n: int, d: int) -> None:
+    """Two robots, three frames, or more robots than local candidates: still a graph."""
+    adj = _model()(_windows(1, n, d))
+    assert adj.shape == (1, n, n) and torch.isfinite(adj).all()
+    assert torch.allclose(adj, adj.transpose(1, 2))
+
+
 def test_permutation_equivariant() -> None:
     model, x = _model(), _windows(2, 10, 25)
     perm = torch.randperm(10, generator=torch.Generator().manual_seed(3))
@@ -122,9 +130,10 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ({"local_ridge": 0.0}, "motion.local_ridge must be a finite float > 0, got 0.0"),
         ({"use_global": 1}, "motion.use_global must be a bool, got 1"),
         ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
+        ({"use_global": False}, "motion.prior_weight = 1.0 does nothing with use_global = False"),
         (
             {"use_global": False, "use_local": False, "use_precision": False,
-             "use_distance": False, "basis": 0},
+             "use_distance": False, "basis": 0, "prior_weight": 0.0},
             "at least one of use_global, use_local, use_precision, use_distance",
         ),
     ],

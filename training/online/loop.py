@@ -54,8 +54,9 @@ class TrainingLoop:
         progress: where the run stands (a resumed run starts at its checkpoint's).
         solver_state: the warm start of the next window (None: cold).
         last_eval: the latest held-out metrics, with their ``step``.
-        seconds: wall time of the loop (``loop``, evaluations excluded) and of the held-out
-            evaluations (``eval``).
+        seconds: wall time of the loop (``loop``: every update and checkpoint, the held-out
+            evaluations excluded) and of the evaluations (``eval``); ``loop_cpu`` and
+            ``eval_cpu`` the same in process CPU time.
         provenance: what every checkpoint records of where it comes from
             (:func:`training.core.provenance.provenance`).
     """
@@ -69,13 +70,15 @@ class TrainingLoop:
     progress: Progress = field(default_factory=Progress)
     solver_state: SolverState | None = None
     last_eval: dict[str, float] = field(default_factory=dict)
-    seconds: dict[str, float] = field(default_factory=lambda: {"loop": 0.0, "eval": 0.0})
+    seconds: dict[str, float] = field(
+        default_factory=lambda: dict.fromkeys(("loop", "eval", "loop_cpu", "eval_cpu"), 0.0)
+    )
     provenance: dict[str, Any] = field(default_factory=dict)
 
     def run(self) -> None:
         """Train from :attr:`progress` to ``cfg.steps`` updates; SIGINT/SIGTERM checkpoint at
         the next update and raise :class:`training.core.runtime.Interrupted`."""
-        cfg, start = self.cfg, time.perf_counter()
+        cfg, start, start_cpu = self.cfg, time.perf_counter(), time.process_time()
         started_step = self.progress.step
         bar = tqdm(total=cfg.steps, initial=started_step, disable=not cfg.progress, unit="upd",
                    mininterval=0.5)  # fmt: skip  # mininterval: a readable log when piped
@@ -88,11 +91,12 @@ class TrainingLoop:
             finally:
                 bar.close()
                 team.close()
-            self.seconds["loop"] = time.perf_counter() - start - self.seconds["eval"]
             if not self.last_eval or self.last_eval.get("step") != self.progress.step:
                 self._evaluate()
             if self.progress.step != started_step:  # a finished run resumed: nothing to save
                 self._checkpoint()
+        self.seconds["loop"] = time.perf_counter() - start - self.seconds["eval"]
+        self.seconds["loop_cpu"] = time.process_time() - start_cpu - self.seconds["eval_cpu"]
 
     def _episode(
         self, team: Team, bar: tqdm, stop: StopSignals, started: tuple[float, int]
@@ -177,7 +181,7 @@ class TrainingLoop:
         )
 
     def _evaluate(self) -> None:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         model = self.model.average if self.model.average is not None else self.model.net
         values = evaluate(model, self.heldout, threshold=self.cfg.evaluation.threshold)
         step = self.progress.step
@@ -185,6 +189,7 @@ class TrainingLoop:
         self.logger.log_scalars(step, values, group="eval")
         self.last_eval = {**values, "step": step}
         self.seconds["eval"] += time.perf_counter() - start
+        self.seconds["eval_cpu"] += time.process_time() - start_cpu
 
 
 def data_description(cfg: OnlineConfig) -> str:

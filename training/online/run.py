@@ -47,8 +47,9 @@ class TrainResult:
         final_eval: the last held-out metrics.
         recording: the ``.rrd`` file written (None for other sinks).
         history: every metrics row of the run.
-        seconds: wall time of the training loop without its held-out evaluations (``loop``)
-            and of the evaluations (``eval``), this process only.
+        seconds: wall time of the training loop (every update and checkpoint) without its
+            held-out evaluations (``loop``) and of the evaluations (``eval``); ``loop_cpu`` and
+            ``eval_cpu`` the same in process CPU time.
     """
 
     run_dir: Path
