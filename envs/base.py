@@ -16,9 +16,8 @@ truth, the observations and the policies all see the same degraded graph;
 from __future__ import annotations
 
 import dataclasses
-import operator
 from collections.abc import Mapping
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -28,16 +27,27 @@ from pettingzoo import ParallelEnv
 from typing_extensions import override
 
 from envs import kernels_actions
-from envs.config import SwarmConfig, check_fits, integer
+from envs.actions import (
+    PackedActions,
+    accelerations,
+    check_accel,
+    check_step,
+    clip_actions,
+    packed_accel,
+)
+from envs.config import SwarmConfig, check_fits
 from envs.faults import LinkFaults, check_drop_prob
-from envs.geometry import Geometry, edges_to_dense, pos_diff
-from envs.io import build_spaces, check_accel, check_step, observations, parse_actions
+from envs.geometry import Geometry, pos_diff
+from envs.ground_truth import GroundTruth
 from envs.neighbors import Pairs, spawn_separated
+from envs.numbers import integer
+from envs.observations import observations
+from envs.options import check_reset_options
 from envs.physics import World
-from envs.registration import check_reset_options
 from envs.rendering import Renderer
+from envs.spaces import build_spaces
 
-__all__ = ["Edges", "Geometry", "GroundTruthEnv", "SwarmEnv", "pos_diff", "spawn_separated"]
+__all__ = ["Edges", "Geometry", "SwarmEnv", "pos_diff", "spawn_separated"]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -46,15 +56,9 @@ Edges = tuple[Pairs, F64, F64 | None]
 """A nominal graph: canonical pairs, (E,) weights (> 0) and (E,) σ-norms or None."""
 
 
-class GroundTruthEnv(Protocol):
-    """What :class:`envs.TrajectoryWindow` needs from ``env.unwrapped``."""
-
-    def joint_state(self) -> F64: ...  # (n, 4)
-    def adjacency(self) -> F64: ...  # (n, n)
-
-
-class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
-    """Base class; subclasses define the graph, spawn, rewards and episode options.
+class SwarmEnv(GroundTruth, ParallelEnv[str, F32, F32], EzPickle):
+    """Base class; subclasses define the graph, spawn, rewards and episode options; the graphs
+    and states it exposes are :class:`envs.ground_truth.GroundTruth`'s.
 
     Pickling (and ``copy.copy`` / ``copy.deepcopy``) goes through the constructor arguments, as
     for PettingZoo's own envs (``gymnasium.utils.EzPickle``; subclasses call
@@ -115,13 +119,10 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self._world: World | None = None
         self._geom: Geometry | None = None
         self._nominal: Edges | None = None
-        self._keep: NDArray[np.bool_] | None = None  # this step's surviving nominal edges
         self._faults = LinkFaults(n_robots)
         self._pos_vel = (np.zeros((n_robots, 2)), np.zeros((n_robots, 2)))
         self._state = np.zeros((n_robots, 4))
         self._cycles = 0
-        # The last actions_from_array result: its float32 array and the row views it handed out.
-        self._packed: tuple[F32, list[F32]] | None = None
         # Per-step dicts copied from templates (a fresh dict each step, presized, keys in order)
         # instead of rebuilt: the constant terminations/truncations, and the keys alone.
         self._all_false = dict.fromkeys(self.possible_agents, False)
@@ -150,11 +151,6 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     def _spawn(self) -> F64:
         raise NotImplementedError
 
-    @property
-    def _grid(self) -> bool:
-        """Whether the neighbour search uses the spatial index (cell list) this episode."""
-        return False
-
     def _spawn_velocity(self) -> F64:
         """(n, 2) initial velocities, m/s (at rest by default)."""
         return np.zeros((self.n_robots, 2))
@@ -170,76 +166,15 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         """(n, 2) per-robot reference the own position is reported against (None: the origin)."""
         return None
 
-    # ----- public accessors -------------------------------------------------------------------
-    @property
-    def config(self) -> SwarmConfig:
-        """The frozen config of the current episode (constructor config + reset options)."""
-        return self._config
-
-    @property
-    def dt(self) -> float:
-        """Seconds of simulated time per env step."""
-        return self._config.dt
-
-    @property
-    def sim_time(self) -> float:
-        """Seconds of simulated time since the last reset."""
-        return self._cycles * self._config.dt
-
-    @property
-    def geometry(self) -> Geometry:
-        """The current step's read-only :class:`Geometry` (raises before the first reset)."""
-        if self._geom is None:
-            raise RuntimeError("call reset() before reading the env state")
-        return self._geom
-
-    def adjacency(self) -> F64:
-        """(n, n) float64 ground-truth weighted adjacency (a copy): symmetric, zero diagonal.
-
-        This is the degraded graph: links down this step (:attr:`SwarmConfig.link_drop_prob`,
-        scheduled outages) are zero, exactly as the observations and the policies see it.
-        """
-        return self.geometry.adj.copy()
-
-    def nominal_adjacency(self) -> F64:
-        """(n, n) float64 graph of this step without communication faults (a fresh array)."""
-        self.geometry  # noqa: B018 - raises before reset
-        assert self._nominal is not None
-        pairs, w, _ = self._nominal
-        return edges_to_dense(self.n_robots, pairs.i, pairs.j, w)
-
-    def schedule_outage(self, i: int, j: int, start_step: int, end_step: int) -> None:
-        """Take the link between robots i and j down for env steps ``start_step <= t < end_step``.
-
-        ``t`` counts env steps since reset (0 at reset). Outages last until the next reset
-        (which installs ``options["outages"]``); one that covers the current step applies at
-        once. Raises ValueError naming a bad argument (index out of range, ``i == j``,
-        negative step, ``end_step < start_step``).
-        """
-        self._faults.schedule(i, j, start_step, end_step)
-        if self._world is not None and self._nominal is not None:
-            self._geom = self._build_geometry(redraw=False)
-
-    def joint_state(self) -> F64:
-        """(n, 4) float64 copy of every robot's (x, y, vx, vy), in m and m/s."""
-        self.geometry  # noqa: B018 - raises before reset
-        return self._state.copy()
-
     def actions_from_array(self, accel: F64) -> dict[str, F32]:
-        """Turn (n, 2) accelerations into ``{agent: float32 action}`` clipped to the Box."""
-        acc = self._config.max_accel
-        accel = np.asarray(accel, dtype=np.float64)
-        if accel.ndim == 2 and accel.shape[1] == 2:
-            arr = kernels_actions.clip_to_f32(np.ascontiguousarray(accel), acc)  # one compiled pass
-        else:
-            arr = np.maximum(np.minimum(accel, acc), -acc).astype(np.float32)
-        return self._pack_actions(arr)
+        """Turn (n, 2) accelerations (m/s²) into the action dict, clipped to the Box: a
+        :class:`envs.actions.PackedActions`, which ``step`` reads in one compiled pass."""
+        return self.pack_actions(clip_actions(accel, self._config.max_accel))
 
-    def _pack_actions(self, arr: F32) -> dict[str, F32]:
-        """``{agent: row view}`` of (n, 2) float32 actions already clipped to the Box."""
-        rows = list(arr)
-        self._packed = (arr, rows)
-        return dict(zip(self.agents, rows, strict=False))  # agents: all robots or none
+    def pack_actions(self, accel: F32) -> dict[str, F32]:
+        """The action dict of (n, 2) float32 accelerations (m/s²) already inside the Box, in
+        the env's action units (:class:`envs.actions.PackedActions` over ``accel``)."""
+        return PackedActions(self.agents, np.ascontiguousarray(accel))  # agents: all or none
 
     # ----- ParallelEnv API --------------------------------------------------------------------
     @override
@@ -264,9 +199,7 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self._faults.set(opts.get("outages", ()))
         self._on_reset()
         pos = self._spawn()
-        self._world = World(
-            pos, self._config, self._spawn_velocity()
-        )  # a fresh pymunk Space per episode
+        self._world = World(pos, self._config, self._spawn_velocity())  # a fresh pymunk Space
         self.agents = self.possible_agents[:]
         self._cycles = 0
         geom = self._update(self._world.read())
@@ -281,17 +214,17 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
             raise RuntimeError("call reset() before step()")
         check_step(actions, self.agents, self._cycles)  # a dict, and an episode still running
         forces = world.robot_forces() if self._config.process_noise_std == 0 else None
-        if forces is not None and self._from_packed(actions):
-            # actions_from_array's rows, no noise: clip and scale into the force buffer in one
-            # compiled pass (the same bits as _parse_actions, then World.step's multiply).
-            packed = self._packed[0]  # type: ignore[index]
+        packed = packed_accel(actions, self.possible_agents)
+        if forces is not None and packed is not None:
+            # Packed actions, no noise: clip and scale into the force buffer in one compiled
+            # pass (the same bits as _parse_actions, then World.step's multiply).
             cfg = self._config
             if not kernels_actions.forces_from_f32(packed, cfg.max_accel, cfg.robot_mass, forces):
                 check_accel(packed.astype(np.float64), self.possible_agents, cfg.max_accel)
             self._cycles += 1  # the new state's step index: faults are scheduled by it
             obs, rew_arr = self._advance(world.advance())
         else:
-            accel = self._parse_actions(actions)
+            accel = accelerations(actions, self.possible_agents, self.index, self._config.max_accel)
             if self._config.process_noise_std > 0:
                 accel += self.np_random.normal(0.0, self._config.process_noise_std, accel.shape)
             self._cycles += 1
@@ -330,28 +263,6 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
         self._renderer.close()
 
     # ----- internals --------------------------------------------------------------------------
-    def _from_packed(self, actions: Mapping[str, Any]) -> bool:
-        """Whether ``actions`` holds the very row views of the last actions_from_array call.
-
-        Edits to those rows show in its array, so the array is the actions.
-        """
-        packed, agents = self._packed, self.possible_agents
-        return (
-            packed is not None
-            and len(actions) == len(packed[1]) == len(agents)
-            and all(map(operator.is_, actions.values(), packed[1]))
-            and list(actions) == agents
-        )
-
-    def _parse_actions(self, actions: Mapping[str, Any]) -> F64:
-        packed, agents, acc = self._packed, self.possible_agents, self._config.max_accel
-        if packed is not None and self._from_packed(actions):
-            accel = np.empty((len(agents), 2))
-            if kernels_actions.widen_finite_clip(packed[0], acc, accel):  # one compiled pass
-                return accel
-            return check_accel(accel, agents, acc)  # raises, naming the agent
-        return parse_actions(actions, agents, self.index, acc)
-
     def _advance(self, state: F64) -> tuple[dict[str, F32], F64]:
         """Update to the (n, 4) physics ``state``; return the observation dict and (n,) rewards.
 
@@ -374,33 +285,15 @@ class SwarmEnv(ParallelEnv[str, F32, F32], EzPickle):
     def _build_geometry(self, *, redraw: bool) -> Geometry:
         """Apply this step's faults to the nominal edges (``redraw``: draw the random drops)."""
         assert self._nominal is not None
-        pairs, w, sdist = self._nominal
-        i, j = pairs.i, pairs.j
-        if redraw:
-            self._keep = self._faults.keep_mask(
-                i, j, self._cycles, self._config.link_drop_prob, self.np_random
-            )
-            keep = self._keep
-        else:  # outages changed mid-step: same random drops, new outage mask
-            keep = self._faults.keep_mask(i, j, self._cycles, 0.0, self.np_random)
-            if self._keep is not None:
-                keep = self._keep if keep is None else keep & self._keep
-        if keep is not None:
-            pairs, w = pairs.select(keep), w[keep]
-            sdist = None if sdist is None else sdist[keep]
-        return Geometry(*self._pos_vel, pairs, w, sdist)
+        edges = self._faults.degrade(self._nominal, self._cycles, self._config.link_drop_prob,
+                                     self.np_random, redraw=redraw)  # fmt: skip
+        return Geometry(*self._pos_vel, *edges)
 
     def _observations_rewards(self, geom: Geometry) -> tuple[dict[str, F32], F64]:
         """This step's observation dict and (n,) rewards (a task may fuse the two)."""
         return self._observations(geom), self._rewards(geom)
 
     def _observations(self, geom: Geometry) -> dict[str, F32]:
-        obs = observations(
-            self._state,
-            self._targets(),
-            geom,
-            self._config.n_neighbors,
-            dense=not self._grid,
-            bounds=(self._obs_low, self._obs_high),
-        )
+        bounds = (self._obs_low, self._obs_high)
+        obs = observations(self._state, self._targets(), geom, self._config.n_neighbors, bounds)
         return dict(zip(self.agents, obs, strict=False))  # agents: all robots or none

@@ -4,82 +4,34 @@ Every field carries its unit in its docstring. Validation happens in ``__post_in
 raises ``ValueError`` naming the field and the value received, so a bad override or a bad
 ``reset(options=...)`` value fails loudly.
 
-One rule for numbers at every public entry of :mod:`envs` (:func:`real` and :func:`integer`):
-a float field takes any real number, Python or numpy (``np.float32(0.04)``, ``1``), and
-stores it as a Python ``float``; an int field takes any integral number (``np.int64(8)``)
-and stores an ``int``. Bools, complex numbers, strings and arrays are refused, as is a float
-where an int is needed (``2.0``).
+Numbers follow the one rule of :mod:`envs.numbers`: a float field takes any real number,
+Python or numpy, and stores a Python ``float``; an int field takes any integral number and
+stores an ``int``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-import numpy as np
+from envs.numbers import finite as _finite
+from envs.numbers import normalise_numbers as _normalise_numbers
+from envs.numbers import require as _check
 
 __all__ = [
+    "JAMMING_COVERAGE",
+    "SPAWN_GAP",
     "FlockingConfig",
     "FormationConfig",
     "SwarmConfig",
     "check_fits",
-    "integer",
-    "is_integer",
-    "is_real",
     "make_config",
-    "real",
+    "spawn_coverage",
 ]
 
 _C = TypeVar("_C", bound="SwarmConfig")
-
-
-def _check(condition: bool, name: str, value: object, requirement: str) -> None:
-    if not condition:
-        raise ValueError(f"{name} must be {requirement}, got {value!r}")
-
-
-def is_real(value: object) -> bool:
-    """A real number: Python or numpy, int or float; not a bool, complex, string or array."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-
-
-def is_integer(value: object) -> bool:
-    """An integral number: Python or numpy int; not a bool, float, string or array."""
-    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
-
-
-def real(name: str, value: object) -> float:
-    """``value`` as a Python float; ValueError naming ``name`` unless :func:`is_real`."""
-    _check(is_real(value), name, value, "a real number (not a bool, complex or string)")
-    return float(value)  # type: ignore[arg-type]
-
-
-def integer(name: str, value: object, low: int | None = None) -> int:
-    """``value`` as a Python int (>= ``low``); ValueError naming ``name`` otherwise."""
-    ok = is_integer(value) and (low is None or value >= low)  # type: ignore[operator]
-    _check(ok, name, value, "an int" if low is None else f"an int >= {low}")
-    return int(value)  # type: ignore[call-overload]
-
-
-def _finite(value: float) -> bool:
-    return is_real(value) and math.isfinite(value)
-
-
-def _normalise_numbers(cfg: object) -> None:
-    """Store every float and int field of ``cfg`` as a Python number, refusing non-numbers."""
-    for f in dataclasses.fields(cfg):  # type: ignore[arg-type]
-        value = getattr(cfg, f.name)
-        if f.type == "float":
-            object.__setattr__(cfg, f.name, real(f.name, value))
-        elif f.type == "int":
-            object.__setattr__(cfg, f.name, integer(f.name, value))
-        elif f.type == "tuple[float, float]":
-            ok = isinstance(value, tuple | list) and len(value) == 2 and all(map(is_real, value))
-            _check(ok, f.name, value, "a pair of real numbers")
-            object.__setattr__(cfg, f.name, (float(value[0]), float(value[1])))
 
 
 @dataclass(frozen=True)

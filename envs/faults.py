@@ -51,6 +51,7 @@ class LinkFaults:
         self._key = np.zeros(0, dtype=np.intp)  # i * n + j with i < j
         self._start = np.zeros(0, dtype=np.intp)
         self._end = np.zeros(0, dtype=np.intp)
+        self._drops: NDArray[np.bool_] | None = None  # this step's random drops (keep mask)
 
     def clear(self) -> None:
         """Remove every scheduled outage."""
@@ -121,3 +122,29 @@ class LinkFaults:
             up = ~np.isin(i * self.n + j, down)
             keep = up if keep is None else keep & up
         return keep
+
+    def degrade(
+        self, nominal: tuple[Any, Any, Any], step: int, drop_prob: float,
+        rng: np.random.Generator, *, redraw: bool,
+    ) -> tuple[Any, Any, Any]:  # fmt: skip
+        """The nominal edges ``(pairs, (E,) weights, (E,) σ-norms or None)`` that survive env
+        step ``step``.
+
+        ``redraw`` draws this step's random drops (:meth:`keep_mask`) and keeps them; without
+        it (the outages changed mid-step) the kept drops are applied with the new outages.
+        """
+        pairs, w, sdist = nominal
+        i, j = pairs.i, pairs.j
+        if redraw:
+            self._drops = keep = self.keep_mask(i, j, step, drop_prob, rng)
+        else:  # same random drops, new outage mask
+            keep = self.keep_mask(i, j, step, 0.0, rng)
+            if self._drops is not None:
+                keep = self._drops if keep is None else keep & self._drops
+        if keep is None:
+            return pairs, w, sdist
+        return pairs.select(keep), w[keep], None if sdist is None else sdist[keep]
+
+    def forget_drops(self) -> None:
+        """No random drops this step (a step that drew none)."""
+        self._drops = None

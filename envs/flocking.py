@@ -99,8 +99,6 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         self._seeds = np.full((n_robots, config.n_neighbors), -1, dtype=np.intp)
         self._step_config: FlockingConfig | None = None
         self._step_params = np.zeros(5)  # (r², ε, 1 / ‖r‖_σ, h, d) of _step_config
-        # The fused step's geometry and the (3, E) / (6, E) arrays its edge rows are views of.
-        self._fused: tuple[Geometry, NDArray[np.intp], NDArray[np.float64]] | None = None
 
     @property
     @override
@@ -182,9 +180,8 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         pairs = Pairs(i, j, key, dx, dy, d2, dist)
         self._nominal = (pairs, w, sdist)
         self._pos_vel = (pos, vel)
-        self._keep = None
-        self._geom = geom = Geometry(pos, vel, pairs, w, sdist)
-        self._fused = (geom, idx, geo)
+        self._faults.forget_drops()
+        self._geom = Geometry(pos, vel, pairs, w, sdist, packed=(idx, geo))
         agents = self.agents
         if agents == self.possible_agents:  # always, unless the caller edited env.agents
             out: dict[str, NDArray[np.float32]] = self._keys.copy()
@@ -194,6 +191,7 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
 
     @property
     def _grid(self) -> bool:
+        """Whether the neighbour search uses the spatial index (cell list): large teams."""
         return self.n_robots > self._config.spatial_index_threshold
 
     @override

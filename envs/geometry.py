@@ -54,6 +54,10 @@ class Geometry:
             sorted by ``(i, j)``, offsets ``q_j − q_i`` and lengths in m), E edges.
         edge_weight: (E,) positive edge weights ``a_ij``.
         edge_sdist: (E,) σ-norms of the edge lengths where the task uses them, else None.
+        packed: The (3, E) index rows ``(i, j, key)`` and (6, E) rows ``(dx, dy, d2, dist,
+            sdist, w)`` the edge arrays are views of, when one compiled pass built them (the
+            fused fault-free flocking step); None otherwise. A consumer may read them in one
+            call instead of the separate arrays (the flocking policy does).
     """
 
     pos: F64
@@ -61,6 +65,7 @@ class Geometry:
     edges: Pairs
     edge_weight: F64
     edge_sdist: F64 | None = None
+    packed: tuple[IdxArray, F64] | None = None
 
     @property
     def n(self) -> int:
@@ -68,26 +73,9 @@ class Geometry:
         return int(self.pos.shape[0])
 
     @property
-    def edge_i(self) -> IdxArray:
-        """(E,) first endpoints."""
-        return self.edges.i
-
-    @property
-    def edge_j(self) -> IdxArray:
-        """(E,) second endpoints."""
-        return self.edges.j
-
-    @property
     def edge_dist(self) -> F64:
         """(E,) edge lengths, m."""
         return self.edges.dist
-
-    @cached_property
-    def dvel(self) -> tuple[F64, F64]:
-        """``(vx_j − vx_i, vy_j − vy_i)``, each (E,), m/s."""
-        i, j = self.edges.i, self.edges.j
-        vx, vy = self.vel[:, 0], self.vel[:, 1]
-        return vx.take(j) - vx.take(i), vy.take(j) - vy.take(i)
 
     @cached_property
     def adj(self) -> F64:

@@ -33,6 +33,9 @@ F32 = NDArray[np.float32]
 IdxArray = NDArray[np.intp]
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+"""A helper compiled into its callers (numba IR inlining): no call and no array reference
+counting per call, so a kernel can be split into small functions at no run-time cost."""
 
 
 @_jit

@@ -54,14 +54,14 @@ class FlockingPolicy:
             self._config, self._params = cfg, flocking_params(cfg)
         # The law and the clip in one compiled call: the same float32 rows as
         # base.actions_from_array(flocking_control_edges(base.geometry, cfg)).
-        geom, fused = base.geometry, base._fused
-        if fused is not None and fused[0] is geom:  # the fused step's arrays: fewer arguments
+        geom = base.geometry
+        if geom.packed is not None:  # the fused step's packed edge arrays: fewer arguments
             arr = kernels_actions.flocking_step_actions(
-                geom.pos, geom.vel, fused[1], fused[2], self._params, cfg.max_accel
+                geom.pos, geom.vel, *geom.packed, self._params, cfg.max_accel
             )
         else:
             arr = flocking_actions_edges(geom, cfg, self._params)
-        return base._pack_actions(arr)
+        return base.pack_actions(arr)
 
 
 class FormationPolicy:

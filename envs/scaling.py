@@ -19,6 +19,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
+from envs.actions import PackedActions
 from envs.config import SwarmConfig
 
 __all__ = ["NormalizedIO", "observation_scale"]
@@ -53,7 +54,6 @@ class NormalizedIO:
 
     def _build_spaces(self) -> None:
         super()._build_spaces()  # type: ignore[misc]
-        self._norm_rows: tuple[F32, list[F32]] | None = None
         if not self.normalize:
             return
         cfg = self._base_config
@@ -81,42 +81,34 @@ class NormalizedIO:
         if not self.normalize:
             return self.actions_from_array(rows)  # type: ignore[attr-defined]
         arr = np.clip(np.asarray(rows, dtype=np.float32), -1.0, 1.0)
-        return self._hand_out(arr)
+        return PackedActions(self.agents, np.ascontiguousarray(arr), "fraction")
 
     def action_buffer(self) -> tuple[F32, dict[str, F32]]:
         """A persistent (n, 2) float32 action array and the step dict of its row views.
 
         Write each step's actions (action space units) into the array and pass the same dict
         to ``step``: the batched fast path without per-step allocations (what
-        :class:`envs.SwarmVectorEnv` does). Call after ``reset``. Stepping with the dict stays
-        correct if other actions were packed in between, only slower.
+        :class:`envs.SwarmVectorEnv` does). Call after ``reset``. A dict whose entries were
+        replaced stays correct, only slower.
         """
         buf = np.zeros((len(self.possible_agents), 2), np.float32)
-        if self.normalize:
-            return buf, self._hand_out(buf)
-        return buf, super()._pack_actions(buf)  # type: ignore[misc]
+        return buf, PackedActions(self.agents, buf, "fraction" if self.normalize else "accel")
 
-    def _hand_out(self, arr: F32) -> dict[str, F32]:
-        row_list = list(arr)
-        self._norm_rows = (arr, row_list)
-        return dict(zip(self.agents, row_list, strict=False))
-
-    def _pack_actions(self, arr: F32) -> dict[str, F32]:
+    def pack_actions(self, accel: F32) -> dict[str, F32]:
+        """The action dict of (n, 2) float32 m/s² inside the Box, in the env's action units."""
         if not self.normalize:
-            return super()._pack_actions(arr)  # type: ignore[misc]
-        return self._hand_out((arr / self._accel_scale).astype(np.float32))
+            return super().pack_actions(accel)  # type: ignore[misc]
+        arr = (accel / self._accel_scale).astype(np.float32)
+        return PackedActions(self.agents, arr, "fraction")
 
     def _physical(self, actions: Mapping[str, Any]) -> dict[str, Any]:
-        """Normalised action dict -> the m/s² dict SwarmEnv.step takes (fast path if ours)."""
-        handed = self._norm_rows
-        if (
-            handed is not None
-            and len(actions) == len(handed[1]) == len(self.possible_agents)
-            and all(a is b for a, b in zip(actions.values(), handed[1], strict=True))
-            and list(actions) == self.possible_agents
-        ):  # our rows (edits in place included): one multiply, SwarmEnv's compiled path
-            raw = np.clip(handed[0], -1.0, 1.0) * self._accel_scale
-            return super()._pack_actions(raw.astype(np.float32))  # type: ignore[misc]
+        """Normalised action dict -> the m/s² dict SwarmEnv.step takes (fast path if packed)."""
+        packed = None
+        if isinstance(actions, PackedActions):
+            packed = actions.packed(self.possible_agents, "fraction")
+        if packed is not None:  # one multiply, then SwarmEnv's compiled path
+            raw = np.clip(packed, -1.0, 1.0) * self._accel_scale
+            return super().pack_actions(raw.astype(np.float32))  # type: ignore[misc]
         out = {}
         for agent, value in actions.items():  # SwarmEnv.step validates shapes, NaN, names
             try:

@@ -7,6 +7,11 @@ This script drives every code path that reaches a kernel (flocking all-pairs and
 and without link faults, formation, array and dict actions), then runs the same paths again in
 a fresh process and fails if anything was compiled there (a kernel the warm-up missed).
 
+The old cache is deleted first: numba checks a cached kernel against its own source file only,
+so a kernel that calls one from another module (``flocking_step`` calls the x sweep of
+``envs/kernels_sweep.py``) would otherwise keep the callee's old machine code after that file
+changed.
+
 Run: ``.venv/bin/python scripts/warm_caches.py``
 """
 
@@ -15,6 +20,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -61,6 +67,9 @@ def main() -> None:
     if sys.argv[1:] == ["--check"]:
         print(count_compiles())
         return
+    cache = Path(__file__).resolve().parents[1] / "envs" / "__pycache__"
+    for stale in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
+        stale.unlink()
     t0 = time.perf_counter()
     compiled = count_compiles()
     print(f"numba: {compiled} compilations in {time.perf_counter() - t0:.1f} s (cache filled)")

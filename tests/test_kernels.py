@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs import kernels, kernels_actions, kernels_observations
+from envs import kernels, kernels_actions, kernels_observations, kernels_sweep
 from envs.base import SwarmEnv
 
 EPS, R, H, D = 0.1, 1.2, 0.2, 0.7
@@ -68,7 +68,7 @@ def test_flocking_step_matches_the_separate_kernels(k: int) -> None:
             assert np.array_equal(got[2], state[:, :2]) and np.array_equal(got[3], state[:, 2:])
         x, y = state[:, 0].copy(), state[:, 1].copy()  # the sweep alone, on any graph density
         seeds = rng.integers(-3, n + 3, size=(n, 3)).astype(np.intp)
-        sweep = kernels_observations._sweep_observations(
+        sweep = kernels_sweep.sweep_observations(
             x, y, state, k, R * R, EPS, INV_R_SIGMA, H, low, high, seeds
         )
         assert sweep.tobytes() == obs.tobytes()
@@ -85,7 +85,7 @@ def test_sweep_skips_a_pair_inside_r_whose_weight_rounds_to_zero() -> None:
         assert (geo[5] > 0).all()
         low, high = _bounds(k)
         for seeds in (np.full((6, k), -1), np.tile(np.arange(6), (6, 1))):
-            got = kernels_observations._sweep_observations(
+            got = kernels_sweep.sweep_observations(
                 pos[:, 0].copy(), pos[:, 1].copy(), state, k, R * R, EPS, INV_R_SIGMA, H, low, high,
                 seeds.astype(np.intp),
             )  # fmt: skip

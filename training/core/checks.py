@@ -1,6 +1,6 @@
 """The checks every job's configuration shares: a bad value fails before any work, by name.
 
-Numbers follow the project's one rule (`envs.config.is_real`, `envs.config.is_integer`):
+Numbers follow the project's one rule (`envs.numbers.is_real`, `envs.numbers.is_integer`):
 Python or numpy ints and floats; bools, complex numbers and strings are refused. Episode
 ranges are checked against the env they will configure (every value of a range is drawn
 some day): each end must make a valid env config, and the largest team must be able to
@@ -14,14 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import envs
-from envs.config import (
-    JAMMING_COVERAGE,
-    SPAWN_GAP,
-    check_fits,
-    is_integer,
-    is_real,
-    spawn_coverage,
-)
+from envs.config import JAMMING_COVERAGE, SPAWN_GAP, check_fits, spawn_coverage
+from envs.numbers import is_integer, is_real
 
 __all__ = [
     "check_run_name",

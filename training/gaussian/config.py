@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from envs.config import is_integer, is_real
+from envs.numbers import is_integer, is_real
 from identifier import IdentifierConfig
 from training.core.checks import need, need_int, need_real
 

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.config import is_integer, is_real
+from envs.numbers import is_integer, is_real
 
 __all__ = ["F64", "Alarms", "Identify", "LinkMonitor", "Pair", "nominal_links"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from envs.config import is_integer, is_real
+from envs.numbers import is_integer, is_real
 from identifier import IdentifierConfig
 from training.core.checks import check_run_name
 from training.core.config import Device

@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from envs.config import is_integer, is_real
+from envs.numbers import is_integer, is_real
 from identifier import IdentifierConfig
 from training.core.checks import (
     check_run_name,

@@ -8,7 +8,7 @@ from typing import Literal
 
 import numpy as np
 
-from envs.config import is_integer, is_real
+from envs.numbers import is_integer, is_real
 from training.windows import EpisodeConfig, check_episodes
 
 __all__ = ["RecordConfig", "check_record"]
