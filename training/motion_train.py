@@ -153,6 +153,8 @@ def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict)
 def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
     """Train as configured, write ``cfg.out`` and return the model."""
     _check(cfg)
+    # Provenance first: the commit and command that this process's code came from.
+    meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
     model = _model(cfg)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     mixture = WindowMixture(
