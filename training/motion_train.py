@@ -160,7 +160,6 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
     mixture = WindowMixture(
         cfg.mixture, np.random.default_rng(np.random.SeedSequence([cfg.seed, 9]))
     )
-    meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
     if cfg.warm_batches and cfg.init is None:
         warm_start(model, mixture, cfg.warm_batches, cfg.batch_size)
     log_path = Path(f"{cfg.out}.log.jsonl")
