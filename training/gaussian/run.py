@@ -69,12 +69,13 @@ def _configs(cfg: GaussianTrainConfig) -> tuple[IdentifierConfig, IdentifierConf
 def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:
     """Train per ``cfg`` and write ``cfg.out``; returns the model (eval solver settings)."""
     check_gaussian(cfg)
+    # Provenance first: the commit and command that this process's code came from.
+    meta = provenance(seed=cfg.seed, data=data_description(cfg))
     paper = cfg.recipe == "paper"
     train_cfg, final_cfg = _configs(cfg)
     warm = paper and cfg.paper_train_iterations == 1
     model = seeded_model(train_cfg, cfg.seed, init=cfg.init)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3 if paper else cfg.lr)
-    meta = provenance(seed=cfg.seed, data=data_description(cfg))
     state, start = None, time.perf_counter()
     for step, (states, target) in enumerate(_batches(cfg)):
         weights = None

@@ -80,12 +80,13 @@ def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict)
 def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
     """Train as configured, write ``cfg.out`` and return the model."""
     check_motion(cfg)
+    # Provenance first: the commit and command that this process's code came from.
+    meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
     model = seeded_model(cfg.identifier, cfg.seed, init=cfg.init)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     mixture = WindowMixture(
         cfg.mixture, np.random.default_rng(np.random.SeedSequence([cfg.seed, 9]))
     )
-    meta = provenance(seed=cfg.seed, data=data_description(cfg.mixture))
     if cfg.warm_batches and cfg.init is None:
         warm_start(model, mixture, cfg.warm_batches, cfg.batch_size)
     log_path = Path(f"{cfg.out}.log.jsonl")

@@ -118,6 +118,7 @@ def _start(
     split: list[dict[int, set[int]]],
 ) -> _Run:
     """The seeded (or resumed) model on every process, rank 0's held-out set and log."""
+    meta = provenance(seed=cfg.seed, data=data_description(cfg, data))  # before any work
     model = seeded_model(cfg.identifier, cfg.seed, device=world.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     progress = Progress()
@@ -135,7 +136,7 @@ def _start(
     run = _Run(cfg, world, run_dir, data, split, model, optimizer, progress, heldout, log)
     run.plan_len, run.last_eval = plan_len, logged or {}
     run.eval_step = progress.step if logged is not None else -1  # a finished run: no re-eval
-    run.provenance = provenance(seed=cfg.seed, data=data_description(cfg, data))
+    run.provenance = meta
     return run
 
 

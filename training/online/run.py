@@ -111,6 +111,8 @@ def _restore(cfg: OnlineConfig, run_dir: Path, model: Model) -> tuple[Progress, 
 
 
 def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger: Any) -> TrainResult:
+    # Provenance first: the commit and command that this process's code came from.
+    meta = provenance(seed=cfg.seed, data=data_description(cfg))
     net = seeded_model(cfg.identifier, cfg.seed, device=device)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     model = Model(net, optimizer, parameter_average(net) if cfg.ema_decay > 0 else None)
@@ -123,7 +125,6 @@ def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger: Any) 
     own_logger = logger is None
     logger = logger if logger is not None else _open_logger(cfg, run_dir, progress.step)
     logger.log_config(to_dict(cfg))
-    meta = provenance(seed=cfg.seed, data=data_description(cfg))
     loop = TrainingLoop(cfg, model, heldout, logger, log, run_dir, progress, solver_state,
                         provenance=meta)  # fmt: skip
     logged = log.logged(progress.step, "eval")  # resuming a finished run: its last eval row
