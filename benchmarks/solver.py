@@ -27,8 +27,9 @@ import numpy as np
 import torch
 from solver_tracking import DEGREE, tracking
 
-from identifier import SolverState, objective, solve_graph
+from identifier import SolverState, solve_graph
 from identifier.edges import pairwise_sq_dists
+from identifier.solver import objective
 
 OUT = Path(__file__).parent / "results" / "solver.md"
 FIRST_SOLVE = """

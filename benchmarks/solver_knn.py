@@ -22,8 +22,9 @@ from pathlib import Path
 
 import torch
 
-from identifier import solve_graph, solve_graph_knn, to_dense
+from identifier import solve_graph, solve_graph_knn
 from identifier.edges import pairwise_sq_dists
+from identifier.solver_knn import to_dense
 
 OUT = Path(__file__).parent / "results" / "solver_knn.md"
 K_PRIME, DEGREE = 20, 10

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import torch
 
-from identifier import SolverState, objective, solve_graph
+from identifier import SolverState, solve_graph
 from identifier.edges import pairwise_sq_dists
+from identifier.solver import objective
 
 DEGREE = 5  # target degree of the tracking problem (θ set from the first window)
 

@@ -1,9 +1,12 @@
 """Graph identification from robot trajectories: self-attention encoder + unrolled Algorithm 1.
 
-Torch only. Public API: :class:`GraphIdentifier`, :class:`IdentifierConfig`,
-:func:`solve_graph`, :func:`solve_graph_knn` (with :class:`SparseGraph` and :func:`to_dense`),
-:class:`SolverState`, :func:`objective`, and the modules ``metrics``, ``losses``, ``baselines``
-and ``checkpoint``.
+Torch only. Public API (11 names): :class:`GraphIdentifier` (with its output
+:class:`Identification`), :class:`IdentifierConfig` (by part, with the named presets),
+:func:`solve_graph` (Algorithm 1; the back-end is ``method=``: ``"auto"``, ``"cpp"``,
+``"eager"`` or ``"compile"``), its kNN-restricted twin :func:`solve_graph_knn` (returning a
+:class:`SparseGraph`; ``identifier.solver_knn.to_dense`` makes it a matrix),
+:class:`SolverState`, and the modules ``metrics``, ``losses``, ``baselines`` and ``checkpoint``.
+Everything else (the solver back-ends, the encoders, the config parts) lives in its submodule.
 """
 
 from __future__ import annotations
@@ -11,8 +14,8 @@ from __future__ import annotations
 from identifier import baselines, checkpoint, losses, metrics
 from identifier.config import IdentifierConfig
 from identifier.model import GraphIdentifier, Identification
-from identifier.solver import SolverState, objective, solve_graph
-from identifier.solver_knn import SparseGraph, solve_graph_knn, to_dense
+from identifier.solver import SolverState, solve_graph
+from identifier.solver_knn import SparseGraph, solve_graph_knn
 
 __all__ = [
     "GraphIdentifier",
@@ -24,8 +27,6 @@ __all__ = [
     "checkpoint",
     "losses",
     "metrics",
-    "objective",
     "solve_graph",
     "solve_graph_knn",
-    "to_dense",
 ]

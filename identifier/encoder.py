@@ -8,7 +8,7 @@ import math
 import torch
 from torch import nn
 
-from identifier.config import IdentifierConfig
+from identifier.config_parts import EncoderConfig
 from identifier.edges import pairwise_sq_dists
 
 
@@ -35,11 +35,12 @@ class TrajectoryEncoder(nn.Module):
     state; (iv) ``Y_ij = (1/d) Σ_t ‖x''_it − x''_jt‖²`` (mean over the window, so Y has the units
     of a squared feature and does not grow with d) and two heads on ``log(mean Y)``:
     ``α = exp(b·g_α)``, ``β = exp(−b·g_β)`` with g squashed by sigmoid or tanh (positive by
-    construction, bounded). With ``config.residual`` every block is a zero-initialised
+    construction, bounded). With ``config.residual`` (an :class:`~identifier.config_parts
+    .EncoderConfig`) every block is a zero-initialised
     correction of an identity path, so at initialisation the features are the centred states.
     """
 
-    def __init__(self, config: IdentifierConfig) -> None:
+    def __init__(self, config: EncoderConfig) -> None:
         super().__init__()
         cfg = config
         self.config = cfg

@@ -14,7 +14,6 @@ from torch.nn import functional as F
 from identifier.config import IdentifierConfig
 from identifier.edges import check_finite
 from identifier.encoder import TrajectoryEncoder
-from identifier.motion_config import MotionConfig
 from identifier.motion_encoder import MotionEncoder
 from identifier.precision import normalized_scores, spectral_precision
 from identifier.solver import SolverState, solve_graph
@@ -113,9 +112,10 @@ class GraphIdentifier(nn.Module):
     """Identify the interaction graph of a robot team from a window of its trajectories.
 
     Any n, any batch size; permutation-equivariant (permuting robots permutes the output).
-    With ``config.precision`` the solver's distances are also scaled by the second-order
-    spectral-precision block (:mod:`identifier.precision`); with ``config.standardize`` each
-    window is first divided by its RMS deviation, so the output does not depend on units.
+    With ``config.features.precision`` the solver's distances are also scaled by the
+    second-order spectral-precision block (:mod:`identifier.precision`); with
+    ``config.features.standardize`` each window is first divided by its RMS deviation, so the
+    output does not depend on units.
 
     Example:
         >>> model = GraphIdentifier()
@@ -125,45 +125,30 @@ class GraphIdentifier(nn.Module):
     def __init__(self, config: IdentifierConfig | None = None) -> None:
         super().__init__()
         self.config = config or IdentifierConfig()
-        cfg = self.config
+        if not isinstance(self.config, IdentifierConfig):
+            raise ValueError(f"config must be an IdentifierConfig, got {self.config!r}")
+        enc, feat, cal = self.config.encoder, self.config.features, self.config.calibration
         self.encoder: TrajectoryEncoder | MotionEncoder
-        if cfg.encoder == "motion":
-            self.encoder = MotionEncoder(cfg.motion, cfg.head_layers, cfg.head_scale)
-        elif cfg.encoder == "first-order":
-            if cfg.motion != MotionConfig():
-                raise ValueError(
-                    "motion settings do nothing with encoder = 'first-order', got "
-                    f"motion = {cfg.motion!r}"
-                )
-            self.encoder = TrajectoryEncoder(cfg)
+        if enc.kind == "motion":
+            self.encoder = MotionEncoder(enc.motion, enc.head_layers, enc.head_scale)
         else:
-            raise ValueError(f"encoder must be 'first-order' or 'motion', got {cfg.encoder!r}")
-        p = self.config.distance_power
+            self.encoder = TrajectoryEncoder(enc)
         self.raw_power: nn.Parameter | None = None
-        if p is not None:
-            if p <= 1:
-                raise ValueError(f"distance_power must be > 1 or None, got {p}")
-            self.raw_power = nn.Parameter(torch.log(torch.expm1(torch.tensor(p - 1.0))))
+        if feat.distance_power is not None:
+            p = torch.tensor(feat.distance_power - 1.0)
+            self.raw_power = nn.Parameter(torch.log(torch.expm1(p)))
         self.raw_precision_gain: nn.Parameter | None = None
         self.raw_precision_scale: nn.Parameter | None = None
-        if self.config.precision:
-            thr = self.config.precision_null_threshold
-            if not thr > 0:
-                raise ValueError(f"precision_null_threshold must be > 0, got {thr}")
+        if feat.precision:
             # κ = softplus(raw) starts at 4 (edges ~e⁻⁴ closer), q₀ = softplus(raw) at 0.5.
             self.raw_precision_gain = nn.Parameter(torch.log(torch.expm1(torch.tensor(4.0))))
             self.raw_precision_scale = nn.Parameter(torch.log(torch.expm1(torch.tensor(0.5))))
-        k = self.config.calibration_components
         self.calibration: MonotoneCalibration | None = None
         self.pairwise: PairwiseCalibration | None = None
-        if self.config.calibration == "pairwise":
+        if cal.kind == "pairwise":
             self.pairwise = PairwiseCalibration()
-        elif self.config.calibration != "monotone":
-            raise ValueError(
-                f"calibration must be 'monotone' or 'pairwise', got {self.config.calibration!r}"
-            )
-        elif k > 0:
-            self.calibration = MonotoneCalibration(k)
+        elif cal.components > 0:
+            self.calibration = MonotoneCalibration(cal.components)
 
     @property
     def distance_power(self) -> torch.Tensor | None:
@@ -184,7 +169,7 @@ class GraphIdentifier(nn.Module):
             )
         if states.shape[1] < 2:
             raise ValueError(f"states must hold at least 2 robots, got n = {states.shape[1]}")
-        if self.config.encoder == "motion" and states.shape[2] < 3:
+        if self.config.encoder.kind == "motion" and states.shape[2] < 3:
             raise ValueError(
                 f"states must hold at least 3 frames for the motion encoder, got d = "
                 f"{states.shape[2]}"
@@ -198,9 +183,8 @@ class GraphIdentifier(nn.Module):
         """(B, n, n) ``exp(−κ·tanh(q̃/q₀))`` from the normalised precision scores q̃, or None."""
         if self.raw_precision_gain is None or self.raw_precision_scale is None:
             return None
-        q = normalized_scores(
-            spectral_precision(x, null_threshold=self.config.precision_null_threshold)
-        )
+        thr = self.config.features.precision_null_threshold
+        q = normalized_scores(spectral_precision(x, null_threshold=thr))
         gain = F.softplus(self.raw_precision_gain)
         scale = F.softplus(self.raw_precision_scale)
         return torch.exp(-gain * torch.tanh(q.to(dtype) / scale))
@@ -221,7 +205,7 @@ class GraphIdentifier(nn.Module):
         if isinstance(self.encoder, MotionEncoder):
             feat_dist, alpha, beta, logits = self.encoder(x)
         else:
-            if self.config.standardize:
+            if self.config.features.standardize:
                 x = standardize(x)
             _, feat_dist, alpha, beta = self.encoder(x)
         dist = feat_dist
@@ -232,33 +216,9 @@ class GraphIdentifier(nn.Module):
         if factor is not None:  # after the power, so κ alone sets the precision's leverage
             dist = dist * factor
             feat_dist = feat_dist * factor
-        cfg = self.config
-        start = None if state is None else state.restart()
-        if cfg.solver_knn is not None and cfg.solver_knn < dist.shape[-1] - 1:
-            graph = solve_graph_knn(
-                dist=dist,
-                k_prime=cfg.solver_knn,
-                alpha=alpha,
-                beta=beta,
-                iterations=cfg.solver_iterations,
-                tol=cfg.solver_tol,
-                state=start,
-                grad_iterations=cfg.grad_iterations,
-                compiled=cfg.solver_compiled is True,
-            )
-            solver_adj, sstate = to_dense(graph), graph.state
-        else:
-            solver_adj, sstate = solve_graph(
-                dist,
-                alpha,
-                beta,
-                iterations=cfg.solver_iterations,
-                tol=cfg.solver_tol,
-                state=start,
-                grad_iterations=cfg.grad_iterations,
-                compiled=cfg.solver_compiled,
-                return_state=True,
-            )
+        solver_adj, sstate = self._solve(
+            dist, alpha, beta, None if state is None else state.restart()
+        )
         if self.pairwise is not None:
             adj = self.pairwise(solver_adj, feat_dist)
         elif self.calibration is not None:
@@ -267,13 +227,26 @@ class GraphIdentifier(nn.Module):
             adj = solver_adj
         return Identification(adj, alpha, beta, sstate, solver_adj, logits)
 
+    def _solve(
+        self, dist: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor, start: SolverState | None
+    ) -> tuple[torch.Tensor, SolverState]:
+        """Algorithm 1 on the (B, n, n) distances: the full solver or its kNN twin."""
+        cfg = self.config.solver
+        kw = {"iterations": cfg.iterations, "tol": cfg.tol, "state": start,
+              "grad_iterations": cfg.grad_iterations, "method": cfg.method}  # fmt: skip
+        if cfg.knn is not None and cfg.knn < dist.shape[-1] - 1:
+            graph = solve_graph_knn(dist=dist, k_prime=cfg.knn, alpha=alpha, beta=beta, **kw)
+            return to_dense(graph), graph.state
+        return solve_graph(dist, alpha, beta, return_state=True, **kw)
+
     def with_solver(self, *, iterations: int) -> GraphIdentifier:
         """A view of this model (sharing its parameters and buffers) whose solver runs at most
         ``iterations`` iterations; this model is left unchanged."""
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
         view = copy.copy(self)
-        view.config = dataclasses.replace(self.config, solver_iterations=iterations)
+        solver = dataclasses.replace(self.config.solver, iterations=iterations)
+        view.config = dataclasses.replace(self.config, solver=solver)
         return view
 
     def forward(self, states: torch.Tensor) -> torch.Tensor:

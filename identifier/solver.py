@@ -133,8 +133,7 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    method: Method | None = ...,
-    compiled: bool | Literal["cpp"] | None = ...,
+    method: Method = ...,
     return_state: Literal[False] = ...,
 ) -> torch.Tensor: ...
 
@@ -149,8 +148,7 @@ def solve_graph(
     tol: float = ...,
     state: SolverState | None = ...,
     grad_iterations: int | None = ...,
-    method: Method | None = ...,
-    compiled: bool | Literal["cpp"] | None = ...,
+    method: Method = ...,
     return_state: Literal[True],
 ) -> tuple[torch.Tensor, SolverState]: ...
 
@@ -164,8 +162,7 @@ def solve_graph(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    method: Method | None = None,
-    compiled: bool | Literal["cpp"] | None = None,
+    method: Method = "auto",
     return_state: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, SolverState]:
     """Solve the log-degree graph-learning problem with Algorithm 1, batched and differentiable.
@@ -188,8 +185,6 @@ def solve_graph(
             and ``ValueError`` for CUDA tensors. ``"compile"`` compiles on its first call per
             dtype (seconds) and falls back to eager with a warning if compilation fails; up to
             ``BLOCK − 1`` surplus iterations are computed and discarded, never applied.
-        compiled: deprecated spelling of ``method``: ``False`` = ``"auto"``, ``True`` =
-            ``"compile"``, ``"cpp"`` = ``"cpp"``.
         return_state: also return the :class:`SolverState`.
 
     Returns:
@@ -197,16 +192,31 @@ def solve_graph(
         symmetric, non-negative, zero diagonal; and the state if ``return_state``.
     """
     device = dist.device if isinstance(dist, torch.Tensor) else torch.device("cpu")
-    backend = resolve_method(method, compiled, device)
+    backend = resolve_method(method, device)
     dist3, a, b, squeeze, neg = validate(dist, alpha, beta, backend == "cpp")
-    if (
-        not isinstance(iterations, numbers.Integral)
-        or isinstance(iterations, bool)
-        or (iterations < 1)
-    ):
+    _check_run(iterations, tol)
+    adj, st = _solve(dist3, a, b, neg, state, iterations, tol, grad_iterations, backend)
+    if not bool(torch.isfinite(adj.detach()).all()):
+        raise FloatingPointError("solve_graph produced a non-finite adjacency")
+    adj = adj.squeeze(0) if squeeze else adj
+    return (adj, st) if return_state else adj
+
+
+def _check_run(iterations: object, tol: object) -> None:
+    if not isinstance(iterations, numbers.Integral) or isinstance(iterations, bool):
         raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
-    if not tol >= 0:
+    if iterations < 1:
+        raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
+    if not tol >= 0:  # type: ignore[operator]
         raise ValueError(f"tol must be >= 0, got {tol}")
+
+
+def _solve(
+    dist3: torch.Tensor, a: torch.Tensor, b: torch.Tensor, neg: torch.Tensor | None,
+    state: SolverState | None, iterations: int, tol: float, grad_iterations: int | None,
+    backend: str,
+) -> tuple[torch.Tensor, SolverState]:  # fmt: skip
+    """Run the checked problem on ``backend``: the (B, n, n) adjacency and the final state."""
     bsz, n = dist3.shape[0], dist3.shape[-1]
     lip = ((n - 1) / b).unsqueeze(-1)  # (B, 1)
     a1, inv2b = a.unsqueeze(-1), (0.5 / b).unsqueeze(-1)
@@ -229,11 +239,6 @@ def solve_graph(
             st, neg, dist3, a1, inv2b, lip, tol2, iterations, grad_iterations, needs_grad,
             backend == "compile",
         )  # fmt: skip
-    if not bool(torch.isfinite(adj.detach()).all()):
-        raise FloatingPointError("solve_graph produced a non-finite adjacency")
-    adj = adj.squeeze(0) if squeeze else adj
-    if not return_state:
-        return adj
     return adj, finish_state(st, iters)
 
 

@@ -7,7 +7,6 @@ The distance check is one pass: on the native path it also writes the solver's `
 from __future__ import annotations
 
 import numbers
-import warnings
 from typing import Literal
 
 import torch
@@ -92,25 +91,9 @@ def validate(
     return dist3, a, b, squeeze, neg
 
 
-def resolve_method(method: str | None, compiled: bool | str | None, device: torch.device) -> str:
-    """The back-end to run: ``method``, or the deprecated ``compiled`` spelling of it.
-
-    ``compiled=False`` (the old default) means ``"auto"``; ``True`` and ``"cpp"`` mean
-    ``"compile"`` and ``"cpp"`` with a ``DeprecationWarning``.
-    """
-    if compiled is not None and compiled is not False:
-        if compiled is not True and compiled != "cpp":
-            raise ValueError(f"compiled must be False, True or 'cpp', got {compiled!r}")
-        if method is not None:
-            raise ValueError(f"pass method or compiled, not both (method={method!r})")
-        method = "compile" if compiled is True else "cpp"
-        warnings.warn(
-            f"solve_graph(compiled={compiled!r}) is deprecated: use method={method!r}",
-            DeprecationWarning,
-            stacklevel=3,
-        )
-    method = "auto" if method is None else method
-    if method not in METHODS:
+def resolve_method(method: str, device: torch.device) -> str:
+    """The back-end to run for ``method`` on ``device`` (``"auto"`` resolved)."""
+    if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if method == "auto":
         return "cpp" if device.type == "cpu" and native.available() else "eager"

@@ -109,6 +109,30 @@ def _weights(
     return a, b_
 
 
+def _batched_input(
+    points: torch.Tensor | None, dist: torch.Tensor | None, k_prime: int, iterations: int,
+    tol: float,
+) -> tuple[torch.Tensor, bool]:  # fmt: skip
+    """The checked input as (B, n, c) points or (B, n, n) distances, and whether it had B."""
+    if (points is None) == (dist is None):
+        raise ValueError("pass exactly one of points or dist")
+    src = points if points is not None else dist
+    assert src is not None
+    if src.dtype not in (torch.float32, torch.float64):
+        raise ValueError(f"points/dist must be float32 or float64, got {src.dtype}")
+    batched = src.dim() == 3
+    x = src if batched else src.unsqueeze(0)
+    check_finite(x, "points" if points is not None else "dist")
+    n = x.shape[1]
+    if not 1 <= k_prime < n:
+        raise ValueError(f"k_prime must satisfy 1 <= k_prime < n = {n}, got {k_prime}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    if not tol >= 0:
+        raise ValueError(f"tol must be >= 0, got {tol}")
+    return x, batched
+
+
 def solve_graph_knn(
     points: torch.Tensor | None = None,
     *,
@@ -121,8 +145,7 @@ def solve_graph_knn(
     tol: float = 1e-5,
     state: SolverState | None = None,
     grad_iterations: int | None = None,
-    method: Method | None = None,
-    compiled: bool | None = None,
+    method: Method = "auto",
 ) -> SparseGraph:
     """Algorithm 1 restricted to each node's k′ nearest candidates (O(n·k′) memory).
 
@@ -141,29 +164,13 @@ def solve_graph_knn(
             dual start, iterations, edge list (nodes renumbered cell by cell for locality).
             Otherwise the candidate table is built with torch and ``"cpp"`` runs the no-grad
             iterations natively; the recorded (``grad_iterations``) iterations run in torch.
-        compiled: deprecated: ``True`` = ``method="compile"``, ``False`` = ``"auto"``.
 
     Returns:
         A :class:`SparseGraph` (use :func:`to_dense` for an (n, n) matrix).
     """
-    if (points is None) == (dist is None):
-        raise ValueError("pass exactly one of points or dist")
-    src = points if points is not None else dist
-    assert src is not None
-    if src.dtype not in (torch.float32, torch.float64):
-        raise ValueError(f"points/dist must be float32 or float64, got {src.dtype}")
-    batched = src.dim() == 3
-    x = src if batched else src.unsqueeze(0)
-    check_finite(x, "points" if points is not None else "dist")
-    bsz, n = x.shape[0], x.shape[1]
-    if not 1 <= k_prime < n:
-        raise ValueError(f"k_prime must satisfy 1 <= k_prime < n = {n}, got {k_prime}")
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
-    if not tol >= 0:
-        raise ValueError(f"tol must be >= 0, got {tol}")
-    ab = _weights(alpha, beta, bsz, x)
-    backend = resolve_method(method, compiled, x.device)
+    x, batched = _batched_input(points, dist, k_prime, iterations, tol)
+    ab = _weights(alpha, beta, x.shape[0], x)
+    backend = resolve_method(method, x.device)
     needs_grad = torch.is_grad_enabled() and (
         x.requires_grad or (ab is not None and (ab[0].requires_grad or ab[1].requires_grad))
     )

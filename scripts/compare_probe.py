@@ -24,7 +24,24 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKPOINTS = sorted((ROOT / "checkpoints").glob("*.pt"))
+CHECKPOINTS = sorted((ROOT / "checkpoints").glob("*.pt")) + [
+    Path(p) for p in os.environ.get("COMPARE_EXTRA_CHECKPOINTS", "").split(os.pathsep) if p
+]
+"""The shipped checkpoints, and any named by compare_revisions --checkpoints."""
+
+
+def _iterations(k: str = "40") -> list[str]:
+    """The solver-iterations flag of the code this process imported (flat or by part)."""
+    from identifier import config
+
+    by_part = hasattr(config, "SolverConfig")
+    return ["--identifier.solver.iterations" if by_part else "--identifier.solver-iterations", k]
+
+
+def _config_text(obj: Any) -> str:
+    """A config as canonical JSON text: compare_revisions reads the identifier configs in it
+    in either layout (flat, or by part) before it compares them."""
+    return "json:" + json.dumps(obj, sort_keys=True, default=str)
 
 
 def _digest(*arrays: Any) -> str:
@@ -65,8 +82,8 @@ def _checkpoint(path: Path) -> dict[str, str]:
         if key in data:
             out[key] = _digest(*[x for kv in _tensors(data[key]) for x in kv])
     if "run_config" in data:
-        out["run_config"] = _digest(_unrooted(data["run_config"], path.parent.parent))
-    out["identifier_config"] = json.dumps(data["identifier_config"], sort_keys=True)
+        out["run_config"] = _config_text(_unrooted(data["run_config"], path.parent.parent))
+    out["identifier_config"] = _config_text(data["identifier_config"])
     return out
 
 
@@ -179,7 +196,7 @@ def check_train(tmp: Path) -> dict[str, str]:
             "--episodes.n-robots", "5", "6", "--episodes.max-cycles", "14",
             "--evaluation.n-robots", "6", "--evaluation.windows-per-episode", "2",
             "--eval-every", "4", "--checkpoint-every", "4", "--rerun", "none", "--no-progress",
-            "--run-root", str(tmp), "--name", env, "--identifier.solver-iterations", "40",
+            "--run-root", str(tmp), "--name", env, *_iterations(),
             cwd=tmp,
         )  # fmt: skip
         run = tmp / env
@@ -187,7 +204,7 @@ def check_train(tmp: Path) -> dict[str, str]:
             out[f"{env}/{key}"] = value
         out[f"{env}/metrics"] = _rows(run / "metrics.jsonl")
         config = json.loads((run / "config.json").read_text())
-        out[f"{env}/config.json"] = _digest(_unrooted(config, tmp))
+        out[f"{env}/config.json"] = _config_text(_unrooted(config, tmp))
     return out
 
 
@@ -216,7 +233,7 @@ def check_offline(tmp: Path) -> dict[str, str]:
         "train-offline", "--datasets", str(tmp / "flocking"), "--steps", "6", "--batch-size",
         "2", "--eval-every", "3", "--checkpoint-every", "3", "--heldout-fraction", "0.3",
         "--run-root", str(tmp), "--name", "off", "--no-progress",
-        "--identifier.solver-iterations", "40", cwd=tmp,
+        *_iterations(), cwd=tmp,
     )  # fmt: skip
     for key, value in _checkpoint(tmp / "off" / "checkpoint.pt").items():
         out[f"offline/{key}"] = value
@@ -264,7 +281,7 @@ def check_motion(tmp: Path) -> dict[str, str]:
         "--mixture.transient-window", "10", "20", "--mixture.flocking-robots", "6",
         "--mixture.flocking-episodes", "1", "--mixture.flocking-steps", "40",
         "--mixture.flocking-window", "10", "20", "--mixture.gaussian-robots", "5", "7",
-        "--mixture.gaussian-samples", "100", "200", "--identifier.solver-iterations", "40",
+        "--mixture.gaussian-samples", "100", "200", *_iterations(),
         cwd=tmp,
     )  # fmt: skip
     out = _checkpoint(path)

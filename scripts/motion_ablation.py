@@ -121,7 +121,7 @@ def main() -> None:
     }
     for name, change in VARIANTS.items():
         base = IdentifierConfig.motion_aware()
-        ident = dataclasses.replace(base, motion=dataclasses.replace(base.motion, **change))
+        ident = base.replace(encoder={"motion": dataclasses.replace(base.encoder.motion, **change)})
         out = Path(args.work) / f"{name.replace(' ', '_').replace('→', 'to')}.pt"
         cfg = MotionTrainConfig(steps=args.steps, seed=args.seed, out=str(out),
                                 identifier=ident, progress=False)  # fmt: skip

@@ -16,6 +16,7 @@ import torch
 
 import envs
 from identifier import GraphIdentifier, IdentifierConfig, metrics, solve_graph
+from identifier.config import CalibrationConfig, EncoderConfig, FeaturesConfig, SolverConfig
 from training.monitor import LinkMonitor, NominalLeastSquares
 
 Case = tuple[str, Callable[[Path], object], type[BaseException], str]
@@ -538,10 +539,10 @@ IDENTIFIER_CASES: list[Case] = [
     ),
     ("solver tol < 0", lambda t: _solve(tol=-1.0), ValueError, r"tol must be >= 0, got -1\.0"),
     (
-        "solver compiled",
-        lambda t: _solve(compiled="gpu"),
+        "solver method",
+        lambda t: _solve(method="gpu"),
         ValueError,
-        r"compiled must be False, True or 'cpp', got 'gpu'",
+        r"method must be one of \('auto', 'cpp', 'eager', 'compile'\), got 'gpu'",
     ),
     # -- model -----------------------------------------------------------------------------
     (
@@ -601,81 +602,84 @@ IDENTIFIER_CASES: list[Case] = [
     # -- identifier configuration ----------------------------------------------------------
     (
         "config precision threshold <= 0",
-        lambda t: IdentifierConfig(precision=True, precision_null_threshold=0.0),
+        lambda t: FeaturesConfig(precision=True, precision_null_threshold=0.0),
         ValueError,
-        r"precision_null_threshold must be a finite float > 0, got 0\.0",
+        r"features\.precision_null_threshold must be a finite float > 0, got 0\.0",
     ),
     (
         "config post_layers chain",
-        lambda t: IdentifierConfig(post_layers=(3, 8, 3)),
+        lambda t: EncoderConfig(post_layers=(3, 8, 3)),
         ValueError,
-        r"post_layers must be a tuple starting at pre_layers\[-1\] = 2, got \(3, 8, 3\)",
+        r"encoder\.post_layers must be a tuple starting at pre_layers\[-1\] = 2, got \(3, 8, 3\)",
     ),
     (
         "config head_layers",
-        lambda t: IdentifierConfig(head_layers=(2, 4, 1)),
+        lambda t: EncoderConfig(head_layers=(2, 4, 1)),
         ValueError,
-        r"head_layers must be a tuple from 1 input to 1 output .*, got \(2, 4, 1\)",
+        r"encoder\.head_layers must be a tuple from 1 input to 1 output .*, got \(2, 4, 1\)",
     ),
     (
         "config pre_layers 0",
-        lambda t: IdentifierConfig(pre_layers=(2, 0, 2)),
+        lambda t: EncoderConfig(pre_layers=(2, 0, 2)),
         ValueError,
-        r"pre_layers must be a tuple of at least 2 layer sizes, each an int >= 1, got \(2, 0, 2\)",
+        r"encoder\.pre_layers must be a tuple of at least 2 layer sizes, each an int >= 1, "
+        r"got \(2, 0, 2\)",
     ),
     (
         "config head_out",
-        lambda t: IdentifierConfig(head_out="relu"),
+        lambda t: EncoderConfig(head_out="relu"),
         ValueError,
-        r"head_out must be 'sigmoid' or 'tanh', got 'relu'",
+        r"encoder\.head_out must be 'sigmoid' or 'tanh', got 'relu'",
     ),
     (
         "config calibration",
-        lambda t: IdentifierConfig(calibration="isotonic"),
+        lambda t: CalibrationConfig(kind="isotonic"),
         ValueError,
-        r"calibration must be 'monotone' or 'pairwise', got 'isotonic'",
+        r"calibration\.kind must be 'monotone' or 'pairwise', got 'isotonic'",
     ),
     (
-        "config solver_iterations 0",
-        lambda t: IdentifierConfig(solver_iterations=0),
+        "config solver iterations 0",
+        lambda t: SolverConfig(iterations=0),
         ValueError,
-        r"solver_iterations must be an int >= 1, got 0",
+        r"solver\.iterations must be an int >= 1, got 0",
     ),
     (
         "config grad_iterations 0",
-        lambda t: IdentifierConfig(grad_iterations=0),
+        lambda t: SolverConfig(grad_iterations=0),
         ValueError,
-        r"^grad_iterations must be an int >= 1, got 0$",
+        r"^solver\.grad_iterations must be an int >= 1, got 0$",
     ),
     (
         "config unused components",
-        lambda t: IdentifierConfig(calibration="pairwise", calibration_components=2),
+        lambda t: CalibrationConfig(kind="pairwise", components=2),
         ValueError,
-        r"calibration_components must be left at 4 with calibration='pairwise'",
+        r"calibration\.components must be left at 4 with calibration\.kind='pairwise'",
     ),
     (
-        "config knn with cpp",
-        lambda t: IdentifierConfig(solver_knn=8, solver_compiled="cpp"),
+        "config standardize with motion",
+        lambda t: IdentifierConfig(
+            encoder=EncoderConfig(kind="motion"), features=FeaturesConfig(standardize=True)
+        ),
         ValueError,
-        r"solver_compiled must be False or True with solver_knn",
+        r"features\.standardize must be left at False with encoder\.kind='motion'",
     ),
     (
         "config distance_power 1",
-        lambda t: IdentifierConfig(distance_power=1.0),
+        lambda t: FeaturesConfig(distance_power=1.0),
         ValueError,
-        r"distance_power must be a finite float > 1, or None, got 1\.0",
+        r"features\.distance_power must be a finite float > 1, or None, got 1\.0",
     ),
     (
-        "config solver_tol NaN",
-        lambda t: IdentifierConfig(solver_tol=float("nan")),
+        "config solver tol NaN",
+        lambda t: SolverConfig(tol=float("nan")),
         ValueError,
-        r"solver_tol must be a finite float >= 0, got nan",
+        r"solver\.tol must be a finite float >= 0, got nan",
     ),
     (
         "config residual not bool",
-        lambda t: IdentifierConfig(residual="yes"),
+        lambda t: EncoderConfig(residual="yes"),
         ValueError,
-        r"residual must be True or False, got 'yes'",
+        r"encoder\.residual must be True or False, got 'yes'",
     ),
     # -- metrics and the link monitor ------------------------------------------------------
     (

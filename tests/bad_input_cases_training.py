@@ -27,6 +27,12 @@ from training.record import RecordConfig, record
 from training.viewer import RerunLogger
 from training.windows import EpisodeConfig
 
+
+def _reads(s: int) -> IdentifierConfig:
+    """The default identifier with pre_layers (s, 8, 2): it reads s state dims per robot."""
+    return IdentifierConfig().replace(encoder={"pre_layers": (s, 8, 2)})
+
+
 TINY = {
     "steps": 2,
     "window": 4,
@@ -37,7 +43,9 @@ TINY = {
     "device": "cpu",
     "episodes": EpisodeConfig(n_robots=(5,), max_cycles=20),
     "evaluation": EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=1),
-    "identifier": IdentifierConfig(calibration="pairwise", solver_iterations=30, grad_iterations=3),
+    "identifier": IdentifierConfig().replace(
+        calibration={"kind": "pairwise"}, solver={"iterations": 30, "grad_iterations": 3}
+    ),
 }
 
 
@@ -338,10 +346,10 @@ TRAINING_CASES: list[Case] = [
     ),
     (
         "train model input size",
-        lambda t: _train(t, identifier=IdentifierConfig(pre_layers=(4, 8, 2))),
+        lambda t: _train(t, identifier=_reads(4)),
         ValueError,
         (
-            r"^identifier\.pre_layers must be a tuple starting at 2 \(the"
+            r"^identifier\.encoder\.pre_layers must be a tuple starting at 2 \(the"
             r" windows hold x, y positions\), got \(4, 8, 2\)"
         ),
     ),
@@ -432,10 +440,10 @@ TRAINING_CASES: list[Case] = [
     ),
     (
         "offline input size",
-        lambda t: _offline(t, identifier=IdentifierConfig(pre_layers=(3, 8, 2))),
+        lambda t: _offline(t, identifier=_reads(3)),
         ValueError,
         (
-            r"identifier\.pre_layers must start at the datasets' state"
+            r"identifier\.encoder\.pre_layers must start at the datasets' state"
             r" dim, got \(3, 8, 2\), but .* holds s = 2"
         ),
     ),

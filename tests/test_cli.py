@@ -68,19 +68,19 @@ def _other_value(kind: Any, default: Any) -> tuple[list[str], Any]:
 
 PREREQUISITES = {
     # IdentifierConfig refuses a field set where it does nothing: give its prerequisite too.
-    "identifier.precision_null_threshold": ["--identifier.precision"],
-    "identifier.calibration_components": ["--identifier.calibration", "monotone"],
+    "identifier.features.precision_null_threshold": ["--identifier.features.precision"],
+    "identifier.calibration.components": ["--identifier.calibration.kind", "monotone"],
 }
 
 
 VALUES = {
     # Layer sizes must chain (IdentifierConfig checks them): values that do, unlike 3, 4, 5.
-    "identifier.pre_layers": (["2", "8", "2"], (2, 8, 2)),
-    "identifier.post_layers": (["2", "8", "2"], (2, 8, 2)),
-    "identifier.head_layers": (["1", "4", "1"], (1, 4, 1)),
+    "identifier.encoder.pre_layers": (["2", "8", "2"], (2, 8, 2)),
+    "identifier.encoder.post_layers": (["2", "8", "2"], (2, 8, 2)),
+    "identifier.encoder.head_layers": (["1", "4", "1"], (1, 4, 1)),
     # train-gaussian's default identifier (IdentifierConfig.formation()) has 4 features.
-    "train-gaussian:identifier.pre_layers": (["2", "8", "4"], (2, 8, 4)),
-    "train-gaussian:identifier.post_layers": (["4", "8", "4"], (4, 8, 4)),
+    "train-gaussian:identifier.encoder.pre_layers": (["2", "8", "4"], (2, 8, 4)),
+    "train-gaussian:identifier.encoder.post_layers": (["4", "8", "4"], (4, 8, 4)),
 }
 
 

@@ -64,9 +64,9 @@ def _command(run_root: Path, name: str, *, resume: bool) -> list[str]:
         "0.7",
         "--evaluation.windows-per-episode",
         "1",
-        "--identifier.solver-iterations",
+        "--identifier.solver.iterations",
         "40",
-        "--identifier.grad-iterations",
+        "--identifier.solver.grad-iterations",
         "4",
     ]
     if resume:

@@ -14,12 +14,9 @@ from identifier import GraphIdentifier, IdentifierConfig, metrics
 from training.core.step import train_step
 from training.gaussian import GaussianTrainConfig, train_gaussian
 
-SMALL = dataclasses.replace(
-    IdentifierConfig.formation(),
-    pre_layers=(2, 8, 4),
-    post_layers=None,
-    solver_iterations=80,
-    grad_iterations=10,
+SMALL = IdentifierConfig.formation().replace(
+    encoder={"pre_layers": (2, 8, 4), "post_layers": None},
+    solver={"iterations": 80, "grad_iterations": 10},
 )
 
 

@@ -1,4 +1,5 @@
-"""IdentifierConfig checks every field, and the combinations, at construction."""
+"""IdentifierConfig: four parts, every field and every idle combination checked at construction;
+the named presets; the flat configs of older checkpoints read through the legacy path."""
 
 from __future__ import annotations
 
@@ -12,84 +13,166 @@ import torch
 
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import load_checkpoint
+from identifier.config import (
+    PRESETS,
+    CalibrationConfig,
+    EncoderConfig,
+    FeaturesConfig,
+    SolverConfig,
+)
+from identifier.config_legacy import FLAT, nested
 
-BAD = {  # one value per field that must be refused, naming the field
-    "pre_layers": (2, 0, 2),
-    "pre_out_tanh": 1,
-    "residual": "yes",
-    "center": None,
-    "attention": 0,
-    "post_layers": (3, 8, 3),
-    "head_layers": (2, 4, 1),
-    "head_out": "relu",
-    "head_scale": float("nan"),
-    "distance_power": 1.0,
-    "calibration_components": -1,
-    "calibration": "isotonic",
-    "standardize": np.array(True),
-    "precision": "False",
-    "precision_null_threshold": 0.0,
-    "solver_iterations": 0,
-    "solver_tol": 1j,
-    "grad_iterations": 2.5,
-    "solver_knn": True,
-    "solver_compiled": "cuda",
-    "encoder": "transformer",
-    "motion": {"neighbours": 16},
+BAD = {  # one value per field of each part that must be refused, naming <part>.<field>
+    "encoder": {
+        "kind": "transformer",
+        "pre_layers": (2, 0, 2),
+        "pre_out_tanh": 1,
+        "residual": "yes",
+        "center": None,
+        "attention": 0,
+        "post_layers": (3, 8, 3),
+        "head_layers": (2, 4, 1),
+        "head_out": "relu",
+        "head_scale": float("nan"),
+        "motion": {"neighbours": 16},
+    },
+    "features": {
+        "distance_power": 1.0,
+        "standardize": np.array(True),
+        "precision": "False",
+        "precision_null_threshold": 0.0,
+    },
+    "solver": {
+        "iterations": 0,
+        "tol": 1j,
+        "grad_iterations": 2.5,
+        "knn": True,
+        "method": "cuda",
+    },
+    "calibration": {"components": -1, "kind": "isotonic"},
 }
+PART = {"encoder": EncoderConfig, "features": FeaturesConfig, "solver": SolverConfig,
+        "calibration": CalibrationConfig}  # fmt: skip
+CASES = [(p, f, v) for p, fields in BAD.items() for f, v in fields.items()]
 
 
-def test_the_table_names_every_field() -> None:
+def test_the_table_names_every_field_of_every_part() -> None:
     assert set(BAD) == {f.name for f in dataclasses.fields(IdentifierConfig)}
+    for part, cls in PART.items():
+        assert set(BAD[part]) == {f.name for f in dataclasses.fields(cls)}, part
 
 
-@pytest.mark.parametrize(("name", "value"), list(BAD.items()), ids=list(BAD))
-def test_a_bad_value_of_any_field_is_refused_at_construction(name: str, value: object) -> None:
+@pytest.mark.parametrize(("part", "name", "value"), CASES, ids=[f"{p}.{f}" for p, f, _ in CASES])
+def test_a_bad_value_of_any_field_is_refused_at_construction(
+    part: str, name: str, value: object
+) -> None:
     extra = {"precision": True} if name == "precision_null_threshold" else {}
-    with pytest.raises(ValueError, match=rf"^{name} must be .*got {re.escape(repr(value))}$"):
-        IdentifierConfig(**{name: value, **extra})
+    pattern = rf"^{part}\.{name} must be .*got {re.escape(repr(value))}$"
+    with pytest.raises(ValueError, match=pattern):
+        PART[part](**{name: value, **extra})
+
+
+def test_a_part_of_the_wrong_type_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"^solver must be a SolverConfig, got \{"):
+        IdentifierConfig(solver={"iterations": 3})  # type: ignore[arg-type]
 
 
 def test_layers_that_do_not_chain_fail_at_construction_not_in_forward() -> None:
     with pytest.raises(ValueError, match=r"post_layers must be a tuple starting at .* = 2"):
-        IdentifierConfig(post_layers=(3, 8, 3))
+        EncoderConfig(post_layers=(3, 8, 3))
     with pytest.raises(ValueError, match=r"post_layers must be a tuple ending at its input size 2"):
-        IdentifierConfig(post_layers=(2, 8, 3))  # the residual adds post(f) to f
-    plain = IdentifierConfig(residual=False, post_layers=(2, 8, 3))  # no residual: may widen
+        EncoderConfig(post_layers=(2, 8, 3))  # the residual adds post(f) to f
+    plain = IdentifierConfig(encoder=EncoderConfig(residual=False, post_layers=(2, 8, 3)))
     adj = GraphIdentifier(plain)(torch.randn(1, 5, 4, 2))
     assert adj.shape == (1, 5, 5)
 
 
 @pytest.mark.parametrize(
-    ("fields", "pattern"),
+    ("build", "pattern"),
     [
-        ({"calibration": "pairwise", "calibration_components": 2}, "only the monotone"),
-        ({"precision_null_threshold": 4.0}, "only the precision block uses it"),
-        ({"solver_knn": 8, "solver_compiled": "cpp"}, "cpp does nothing there"),
+        (lambda: CalibrationConfig(kind="pairwise", components=2), r"calibration\.components"),
+        (lambda: FeaturesConfig(precision_null_threshold=4.0), r"features\.precision=False"),
+        (lambda: EncoderConfig(kind="motion", attention=False), r"encoder\.attention .*motion"),
+        (lambda: EncoderConfig(kind="motion", pre_layers=(2, 8, 2)), r"encoder\.pre_layers"),
+        (
+            lambda: EncoderConfig(motion=dataclasses.replace(EncoderConfig().motion, basis=2)),
+            r"encoder\.motion .*first-order",
+        ),
+        (
+            lambda: IdentifierConfig(
+                encoder=EncoderConfig(kind="motion"), features=FeaturesConfig(standardize=True)
+            ),
+            r"features\.standardize .*motion",
+        ),
     ],
 )
-def test_a_field_that_would_do_nothing_is_an_error(fields: dict, pattern: str) -> None:
-    with pytest.raises(ValueError, match=pattern):
-        IdentifierConfig(**fields)
+def test_a_field_that_would_do_nothing_is_an_error(build, pattern: str) -> None:
+    with pytest.raises(ValueError, match=pattern + r".*it does nothing there"):
+        build()
 
 
 def test_numbers_follow_the_one_rule() -> None:
     cfg = IdentifierConfig(
-        head_scale=np.float32(4.0),
-        solver_iterations=np.int64(30),
-        grad_iterations=np.int32(5),
-        pre_layers=np.array([2, 8, 2]).tolist(),
-        residual=np.bool_(True),
-    )
-    assert type(cfg.head_scale) is float and type(cfg.solver_iterations) is int
-    assert cfg.pre_layers == (2, 8, 2) and cfg.residual is True
-    assert cfg == IdentifierConfig(
-        head_scale=4.0, solver_iterations=30, grad_iterations=5, pre_layers=(2, 8, 2)
+        encoder=EncoderConfig(
+            head_scale=np.float32(4.0), pre_layers=np.array([2, 8, 2]).tolist(),
+            residual=np.bool_(True), post_layers=(2, 8, 2),
+        ),
+        solver=SolverConfig(iterations=np.int64(30), grad_iterations=np.int32(5)),
+    )  # fmt: skip
+    assert type(cfg.encoder.head_scale) is float and type(cfg.solver.iterations) is int
+    assert cfg.encoder.pre_layers == (2, 8, 2) and cfg.encoder.residual is True
+    assert cfg == IdentifierConfig().replace(
+        encoder={"head_scale": 4.0, "pre_layers": (2, 8, 2), "post_layers": (2, 8, 2)},
+        solver={"iterations": 30, "grad_iterations": 5},
     )
 
 
-def test_presets_and_shipped_checkpoints_are_valid() -> None:
-    for preset in ("flocking", "formation", "paper_formation", "paper_flocking"):
-        getattr(IdentifierConfig, preset)()
-    for path in sorted(Path(__file__).resolve().parents[1].glob("checkpoints/*.pt")):
-        IdentifierConfig.from_dict(dict(load_checkpoint(path)["identifier_config"]))
+def test_replace_checks_like_construction_and_names_a_missing_part() -> None:
+    cfg = IdentifierConfig.motion_aware().replace(solver={"iterations": 7})
+    assert cfg.solver.iterations == 7 and cfg.encoder == IdentifierConfig.motion_aware().encoder
+    with pytest.raises(ValueError, match=r"solver\.iterations must be an int >= 1, got 0"):
+        cfg.replace(solver={"iterations": 0})
+    with pytest.raises(ValueError, match=r"parts must be among .* got \['heads'\]"):
+        cfg.replace(heads={"scale": 1.0})
+
+
+def test_presets_live_in_one_table_and_round_trip_through_dicts() -> None:
+    assert set(PRESETS) == {"default", "flocking", "formation", "motion_aware",
+                            "paper_formation", "paper_flocking"}  # fmt: skip
+    for name, build in PRESETS.items():
+        cfg = IdentifierConfig.preset(name)
+        assert cfg == build() and IdentifierConfig.from_dict(dataclasses.asdict(cfg)) == cfg
+    assert IdentifierConfig.preset("motion_aware") == IdentifierConfig.motion_aware()
+    with pytest.raises(ValueError, match=r"preset must be one of .*got 'fast'"):
+        IdentifierConfig.preset("fast")
+
+
+def test_every_flat_field_has_one_place_and_the_back_end_keeps_its_meaning() -> None:
+    places = list(FLAT.values())
+    assert len(set(places)) == len(places)
+    for part, name in places:
+        assert name in {f.name for f in dataclasses.fields(PART[part])}, (part, name)
+    for old, new in ((False, "auto"), (True, "compile"), ("cpp", "cpp")):
+        assert nested({"solver_compiled": old}, "t")["solver"]["method"] == new
+    with pytest.raises(ValueError, match=r"^old: solver_compiled must be False, True or 'cpp'"):
+        nested({"solver_compiled": 1}, "old")
+    with pytest.raises(ValueError, match=r"old has unknown identifier_config keys \['width'\]"):
+        IdentifierConfig.from_dict({"width": 3}, source="old")
+
+
+def test_shipped_flat_checkpoints_read_field_for_field() -> None:
+    root = Path(__file__).resolve().parents[1]
+    paths = sorted(root.glob("checkpoints/*.pt"))
+    assert paths, "no shipped checkpoint to read"
+    for path in paths:
+        raw = dict(load_checkpoint(path)["identifier_config"])
+        cfg = IdentifierConfig.from_dict(raw)
+        if "solver_iterations" not in raw:
+            continue  # already by part
+        for key, (part, name) in FLAT.items():
+            if key in raw and key != "solver_compiled" and raw[key] != {}:
+                got = getattr(getattr(cfg, part), name)
+                want = tuple(raw[key]) if isinstance(raw[key], list) else raw[key]
+                if key == "motion":
+                    got = dataclasses.asdict(got)
+                assert got == want or cfg.encoder.kind == "motion", (path.name, key)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 import torch
 from synthetic_flock import flock_windows
@@ -20,12 +18,12 @@ CONFIGS = [
     IdentifierConfig.formation(),
 ]
 IDS = ["default", "formation", "flocking", "pairwise", "ours_formation"]
-FAST = {"solver_iterations": 200}
+FAST = {"solver": {"iterations": 200}}
 
 
 def _model(cfg: IdentifierConfig, seed: int = 0) -> GraphIdentifier:
     torch.manual_seed(seed)  # parameter init only; tests never draw data from the global RNG
-    return GraphIdentifier(dataclasses.replace(cfg, **FAST)).double()
+    return GraphIdentifier(cfg.replace(**FAST)).double()
 
 
 @pytest.mark.parametrize("cfg", CONFIGS, ids=IDS)
@@ -61,7 +59,7 @@ def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
     # A fixed iteration count (tol = 0) makes the unrolled map smooth in the parameters; with
     # early stopping the stopping iteration can jump under a parameter step.
     torch.manual_seed(3)
-    model = GraphIdentifier(dataclasses.replace(cfg, solver_iterations=60, solver_tol=0.0)).double()
+    model = GraphIdentifier(cfg.replace(solver={"iterations": 60, "tol": 0.0})).double()
     states, adj = flock_windows(4, 15, torch.Generator().manual_seed(3))
     states, adj = states.double(), adj.double()
     opt = torch.optim.SGD(model.parameters(), lr=1e-4)
@@ -70,7 +68,9 @@ def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
     loss0.backward()
     grads = [p.grad for p in model.encoder.parameters() if p.grad is not None]
     assert grads and any(g.abs().sum() > 0 for g in grads)  # gradients reach the encoder
-    if cfg.standardize:  # unit-free on flocking windows: |g| ~ 1e6, so step ≤ 1e-4 along −g
+    if (
+        cfg.features.standardize
+    ):  # unit-free on flocking windows: |g| ~ 1e6, so step ≤ 1e-4 along −g
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
     opt.step()
     with torch.no_grad():
@@ -80,7 +80,7 @@ def test_one_step_lowers_paper_loss(cfg: IdentifierConfig) -> None:
 
 def test_pairwise_calibration_gets_gradient_and_stays_bounded() -> None:
     torch.manual_seed(5)
-    cfg = dataclasses.replace(IdentifierConfig.flocking(), solver_iterations=60, solver_tol=0.0)
+    cfg = IdentifierConfig.flocking().replace(solver={"iterations": 60, "tol": 0.0})
     model = GraphIdentifier(cfg).double()
     assert model.pairwise is not None and model.calibration is None
     states, adj = flock_windows(4, 15, torch.Generator().manual_seed(5))
@@ -101,7 +101,7 @@ def test_pairwise_calibration_gets_gradient_and_stays_bounded() -> None:
 
 
 def test_checkpoint_without_calibration_field_loads_as_monotone(tmp_path) -> None:
-    """Checkpoints written before the ``calibration`` field existed rebuild the same model."""
+    """Checkpoints written without the ``calibration`` part rebuild the same model."""
     model = _model(IdentifierConfig())
     path = save_checkpoint(tmp_path / "old.pt", model)
     ckpt = torch.load(path, weights_only=False)
@@ -109,7 +109,7 @@ def test_checkpoint_without_calibration_field_loads_as_monotone(tmp_path) -> Non
     del ckpt["checksum"]  # such files predate checksums too
     torch.save(ckpt, path)
     loaded = GraphIdentifier.from_checkpoint(path).double()
-    assert loaded.config.calibration == "monotone" and loaded.pairwise is None
+    assert loaded.config.calibration.kind == "monotone" and loaded.pairwise is None
     assert loaded.state_dict().keys() == model.state_dict().keys()
     states, _ = flock_windows(2, 10, torch.Generator().manual_seed(6))
     with torch.no_grad():

@@ -13,7 +13,7 @@ from identifier.motion import (
     standardize_positions,
     velocity_regression,
 )
-from identifier.motion_encoder import local_regression
+from identifier.motion_local import local_regression
 
 
 def consensus_trajectory(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import re
 
 import pytest
@@ -17,7 +16,7 @@ def _model(**motion: object) -> GraphIdentifier:
     torch.manual_seed(0)
     cfg = IdentifierConfig.motion_aware()
     if motion:
-        cfg = dataclasses.replace(cfg, motion=MotionConfig(**motion))  # type: ignore[arg-type]
+        cfg = cfg.replace(encoder={"motion": MotionConfig(**motion)})  # type: ignore[arg-type]
     model = GraphIdentifier(cfg).double().eval()
     with torch.no_grad():  # leave the zero-initialised start: every block then matters
         for p in model.parameters():
@@ -117,8 +116,8 @@ def test_checkpoint_round_trip(tmp_path) -> None:
 def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
     model = _model()
     view = model.with_solver(iterations=7)
-    assert view.config.solver_iterations == 7
-    assert model.config.solver_iterations == IdentifierConfig.motion_aware().solver_iterations
+    assert view.config.solver.iterations == 7
+    assert model.config.solver.iterations == IdentifierConfig.motion_aware().solver.iterations
     assert view.encoder is model.encoder
 
 

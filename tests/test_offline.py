@@ -61,7 +61,7 @@ def tiny_config(tmp_path: Path, data: Path, **overrides: object) -> OfflineConfi
         name="tiny",
         device="cpu",
         progress=False,
-        identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5),
+        identifier=IdentifierConfig().replace(solver={"iterations": 60, "grad_iterations": 5}),
     )
     return dataclasses.replace(cfg, **overrides)
 
@@ -149,7 +149,8 @@ from identifier import IdentifierConfig
 torch.set_num_threads(1)
 cfg = OfflineConfig(datasets=(sys.argv[1],), heldout_fraction=0.25, steps=4, batch_size=4,
     seed=1, eval_every=2, checkpoint_every=2, run_root=sys.argv[2], name="ddp", device="cpu",
-    progress=False, identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5))
+    progress=False,
+    identifier=IdentifierConfig().replace(solver={"iterations": 60, "grad_iterations": 5}))
 result = train_offline(cfg)
 with open(os.path.join(sys.argv[2], f"rank{os.environ['RANK']}.txt"), "w") as fh:
     fh.write(parameter_digest(result.model))
@@ -191,7 +192,7 @@ def test_cli_record_then_train_offline(tmp_path: Path) -> None:
     assert "windows: 6 in 1 chunks (d = 20; n=5: 6)" in proc.stdout
     train = [*run, "train-offline", "--datasets", str(data), "--steps", "2", "--batch-size", "2"]
     train += ["--run-root", str(tmp_path / "runs"), "--name", "cli", "--device", "cpu"]
-    train += ["--no-progress", "--identifier.solver-iterations", "30"]
+    train += ["--no-progress", "--identifier.solver.iterations", "30"]
     proc = subprocess.run(train, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "updates: 2" in proc.stdout

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 import torch
@@ -83,9 +81,10 @@ def test_short_window_abstains() -> None:
 
 def test_model_with_precision_block_is_equivariant_and_trains_the_gain() -> None:
     torch.manual_seed(0)
-    cfg = IdentifierConfig(
-        pre_layers=(2, 8, 2), attention=False, post_layers=None, precision=True,
-        calibration="pairwise", solver_iterations=50, grad_iterations=10,
+    cfg = IdentifierConfig().replace(
+        encoder={"pre_layers": (2, 8, 2), "attention": False, "post_layers": None},
+        features={"precision": True}, calibration={"kind": "pairwise"},
+        solver={"iterations": 50, "grad_iterations": 10},
     )  # fmt: skip
     model = GraphIdentifier(cfg)
     adj = _components_graph()
@@ -112,9 +111,10 @@ def test_normalized_scores_are_unit_free_and_put_edges_near_one() -> None:
 
 def test_standardized_model_ignores_units() -> None:
     torch.manual_seed(1)
-    cfg = IdentifierConfig(
-        pre_layers=(2, 8, 2), attention=False, post_layers=None, standardize=True,
-        precision=True, calibration="pairwise", solver_iterations=50, grad_iterations=10,
+    cfg = IdentifierConfig().replace(
+        encoder={"pre_layers": (2, 8, 2), "attention": False, "post_layers": None},
+        features={"standardize": True, "precision": True}, calibration={"kind": "pairwise"},
+        solver={"iterations": 50, "grad_iterations": 10},
     )  # fmt: skip
     model = GraphIdentifier(cfg).double()
     x = _signals(_components_graph(), 2000, seed=7)
@@ -133,7 +133,7 @@ def test_standardized_model_ignores_units() -> None:
     ids=["constant", "static", "one-step", "sub-ulp-motion"],
 )
 def test_formation_model_is_finite_on_degenerate_windows(window: torch.Tensor) -> None:
-    cfg = dataclasses.replace(IdentifierConfig.formation(), solver_iterations=50)
+    cfg = IdentifierConfig.formation().replace(solver={"iterations": 50})
     with torch.no_grad():
         out = GraphIdentifier(cfg)(window)
     assert out.shape == (1, 4, 4) and torch.isfinite(out).all()

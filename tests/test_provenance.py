@@ -86,7 +86,7 @@ def test_motion_checkpoint(tmp_path: Path) -> None:
     cfg = MotionTrainConfig(
         steps=1, batch_size=2, warm_batches=0, progress=False, seed=5, mixture=mix,
         out=str(tmp_path / "m.pt"), checkpoint_every=1, log_every=1,
-        identifier=dataclasses.replace(IdentifierConfig.motion_aware(), solver_iterations=20),
+        identifier=IdentifierConfig.motion_aware().replace(solver={"iterations": 20}),
     )  # fmt: skip
     train_motion(cfg)
     _check(load_checkpoint(cfg.out), 5, "Gaussian sampler")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import shutil
 from pathlib import Path
@@ -63,8 +62,8 @@ def test_a_flag_that_differs_from_the_run_is_refused_by_name(
     before = {p.name: _sha(p) for p in run_dir.iterdir() if p.is_file()}
     with pytest.raises(ValueError, match=r"--steps 3000 \(the run has 6\)"):
         train_online(_bare_resume(run_dir, steps=3000))
-    nested = dataclasses.replace(IdentifierConfig.flocking(), solver_iterations=77)
-    with pytest.raises(ValueError, match=r"--identifier\.solver-iterations 77 \(the run has 40\)"):
+    nested = IdentifierConfig.flocking().replace(solver={"iterations": 77})
+    with pytest.raises(ValueError, match=r"--identifier\.solver\.iterations 77 \(the run has 40\)"):
         train_online(_bare_resume(run_dir, identifier=nested))
     with pytest.raises(ValueError, match=r"--seed 9 \(the run has 3\)") as info:
         train_online(_bare_resume(run_dir, seed=9, env="formation"))
@@ -92,10 +91,12 @@ def test_a_checkpoint_of_another_model_config_is_refused(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     run_dir = _cut_run(tmp_path / "a", monkeypatch)
-    small = dataclasses.replace(tiny(tmp_path).identifier, pre_layers=(2, 8, 2))
+    small = tiny(tmp_path).identifier.replace(encoder={"pre_layers": (2, 8, 2)})
     other = train_online(tiny(tmp_path / "b", steps=2, identifier=small))
     shutil.copy(other.run_dir / "checkpoint.pt", run_dir / "checkpoint.pt")
-    with pytest.raises(ValueError, match=r"identifier\.pre_layers: \(2, 8, 2\) in the checkpoint"):
+    with pytest.raises(
+        ValueError, match=r"identifier\.encoder\.pre_layers: \(2, 8, 2\) in the checkpoint"
+    ):
         train_online(_bare_resume(run_dir))
 
 

@@ -31,8 +31,8 @@ def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
         device="cpu",
         episodes=EpisodeConfig(n_robots=(5,), max_cycles=20),
         evaluation=EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=1),
-        identifier=IdentifierConfig(
-            calibration="pairwise", solver_iterations=40, grad_iterations=4
+        identifier=IdentifierConfig().replace(
+            calibration={"kind": "pairwise"}, solver={"iterations": 40, "grad_iterations": 4}
         ),
     )
     return dataclasses.replace(cfg, **kw)
@@ -126,7 +126,7 @@ def _offline(tmp_path: Path, **kw: object) -> OfflineConfig:
         name="off",
         device="cpu",
         progress=False,
-        identifier=IdentifierConfig(solver_iterations=30, grad_iterations=3),
+        identifier=IdentifierConfig().replace(solver={"iterations": 30, "grad_iterations": 3}),
     )
     return dataclasses.replace(cfg, **kw)
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from identifier import SolverState, objective, solve_graph
+from identifier import SolverState, solve_graph
 from identifier.edges import pairwise_sq_dists
+from identifier.solver import objective
 
 
 def _problem(n: int, seed: int, batch: int = 1, dtype=torch.float64) -> torch.Tensor:

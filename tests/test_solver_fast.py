@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 import torch
 
-from identifier import SolverState, solve_graph, solve_graph_knn, to_dense
+from identifier import SolverState, solve_graph, solve_graph_knn
 from identifier import solver_kernels as K
 from identifier.edges import pairwise_sq_dists
 from identifier.knn import _brute, knn_points
-from identifier.solver_knn import theta_for_degree
+from identifier.solver_knn import theta_for_degree, to_dense
 
 
 def _problem(n: int, seed: int, batch: int = 1) -> torch.Tensor:
@@ -151,16 +151,15 @@ def test_knn_invalid_input() -> None:
 
 
 def test_model_knn_option_close_to_full_and_trains() -> None:
-    import dataclasses
 
     from synthetic_flock import flock_windows
 
     from identifier import GraphIdentifier, IdentifierConfig
 
-    cfg = dataclasses.replace(IdentifierConfig(), solver_iterations=300, solver_tol=1e-9)
+    cfg = IdentifierConfig().replace(solver={"iterations": 300, "tol": 1e-9})
     torch.manual_seed(0)  # parameter init only
     full = GraphIdentifier(cfg).double()
-    knn = GraphIdentifier(dataclasses.replace(cfg, solver_knn=20)).double()
+    knn = GraphIdentifier(cfg.replace(solver={"knn": 20})).double()
     knn.load_state_dict(full.state_dict())
     states, _ = flock_windows(2, 40, torch.Generator().manual_seed(8))
     with torch.no_grad():

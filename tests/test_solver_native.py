@@ -150,16 +150,13 @@ def test_a_stale_library_is_rebuilt_not_loaded(monkeypatch: pytest.MonkeyPatch, 
     assert built == [stale] and hasattr(lib, "sg_dense_run_f64")
 
 
-def test_method_argument_and_deprecated_compiled() -> None:
+def test_method_argument_names_the_back_end() -> None:
     dist = _problem(6, seed=6)
     with pytest.raises(ValueError, match="method must be one of"):
         solve_graph(dist, 1.0, 1.0, method="gpu")  # type: ignore[call-overload]
-    with pytest.raises(ValueError, match="pass method or compiled"):
-        solve_graph(dist, 1.0, 1.0, method="eager", compiled="cpp")
-    with pytest.warns(DeprecationWarning, match="use method='cpp'"):
-        old = solve_graph(dist, 1.0, 1.0, compiled="cpp")
-    assert torch.equal(old, solve_graph(dist, 1.0, 1.0, method="cpp"))
-    assert torch.equal(solve_graph(dist, 1.0, 1.0, compiled=False), solve_graph(dist, 1.0, 1.0))
+    with pytest.raises(TypeError, match="compiled"):  # the old spelling is gone, not ignored
+        solve_graph(dist, 1.0, 1.0, compiled="cpp")  # type: ignore[call-overload]
+    assert torch.equal(solve_graph(dist, 1.0, 1.0, method="cpp"), solve_graph(dist, 1.0, 1.0))
 
 
 def test_native_grid_knn_is_exact_on_clustered_and_lattice_points() -> None:

@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 import torch
 
-from identifier import objective, solve_graph, solve_graph_knn, to_dense
+from identifier import solve_graph, solve_graph_knn
 from identifier import solver_kernels as K
 from identifier.edges import pairwise_sq_dists
+from identifier.solver import objective
+from identifier.solver_knn import to_dense
 
 SCALES = (1e-4, 1e-2, 1.0, 1e2, 1e4)  # distances in km²-like … cm² units of the same flock
 ALPHA, BETA, TOL = 1.0, 1.0, 1e-4

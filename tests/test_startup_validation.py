@@ -15,6 +15,12 @@ from training.online import EvalConfig, OnlineConfig, train_online
 from training.record import RecordConfig, record
 from training.windows import EpisodeConfig
 
+
+def _reads(s: int) -> IdentifierConfig:
+    """The default identifier with pre_layers (s, 8, 2): it reads s state dims per robot."""
+    return IdentifierConfig().replace(encoder={"pre_layers": (s, 8, 2)})
+
+
 EPISODES = EpisodeConfig(n_robots=(5,), max_cycles=20)
 
 
@@ -54,8 +60,8 @@ EPISODES = EpisodeConfig(n_robots=(5,), max_cycles=20)
         ({"name": "a/b"}, r"got 'a/b'"),
         ({"rerun": "serve:0"}, r"invalid Rerun sink spec 'serve:0'"),
         (
-            {"identifier": IdentifierConfig(pre_layers=(4, 8, 2))},
-            r"identifier\.pre_layers must be a tuple starting at 2",
+            {"identifier": _reads(4)},
+            r"identifier\.encoder\.pre_layers must be a tuple starting at 2",
         ),
     ],
 )
@@ -92,9 +98,9 @@ def test_record_refuses_a_range_that_cannot_work_before_writing(tmp_path: Path) 
 
 
 def test_offline_refuses_a_model_that_cannot_read_its_datasets(tmp_path: Path) -> None:
-    cfg = _offline(tmp_path, identifier=IdentifierConfig(pre_layers=(3, 8, 2)))
+    cfg = _offline(tmp_path, identifier=_reads(3))
     with pytest.raises(
-        ValueError, match=r"identifier\.pre_layers must start at the datasets' state dim"
+        ValueError, match=r"identifier\.encoder\.pre_layers must start at the datasets' state dim"
     ):
         train_offline(cfg)
     assert not (tmp_path / "runs").exists()

@@ -52,7 +52,7 @@ def tiny_config(tmp_path: Path, **overrides: object) -> OnlineConfig:
         device="cpu",
         episodes=EpisodeConfig(n_robots=(5,), max_cycles=40),
         evaluation=EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=2),
-        identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5),
+        identifier=IdentifierConfig().replace(solver={"iterations": 60, "grad_iterations": 5}),
     )
     return dataclasses.replace(cfg, **overrides)
 

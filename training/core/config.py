@@ -30,6 +30,9 @@ def from_dict(cls: type, data: dict):  # returns an instance of cls
     Raises:
         ValueError: if the dict holds a field the dataclass does not have.
     """
+    own = getattr(cls, "from_dict", None)
+    if callable(own):  # a config that reads its own layouts (IdentifierConfig: flat or by part)
+        return own(data)
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names

@@ -15,7 +15,6 @@ Run: ``swarmgraph train-gaussian --recipe ours --out checkpoints/formation.pt``.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Iterator
 
@@ -63,7 +62,7 @@ def _configs(cfg: GaussianTrainConfig) -> tuple[IdentifierConfig, IdentifierConf
     final = IdentifierConfig.paper_formation()
     k = cfg.paper_train_iterations
     grad = None if k == 1 else 20
-    return dataclasses.replace(final, solver_iterations=k, grad_iterations=grad), final
+    return final.replace(solver={"iterations": k, "grad_iterations": grad}), final
 
 
 def train_gaussian(cfg: GaussianTrainConfig) -> GraphIdentifier:

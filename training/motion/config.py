@@ -68,7 +68,6 @@ def check_motion(cfg: MotionTrainConfig) -> None:
         value = getattr(cfg, name)
         if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
             raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
-    if cfg.identifier.encoder != "motion":
-        raise ValueError(
-            f"identifier.encoder must be 'motion' for train-motion, got {cfg.identifier.encoder!r}"
-        )
+    if cfg.identifier.encoder.kind != "motion":
+        kind = cfg.identifier.encoder.kind
+        raise ValueError(f"identifier.encoder.kind must be 'motion' for train-motion, got {kind!r}")

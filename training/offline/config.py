@@ -91,6 +91,6 @@ def check_offline_data(cfg: OfflineConfig, data: list[Dataset]) -> None:
         s = int(ds.metadata["state_dim"])
         if s != cfg.identifier.state_dim:
             raise ValueError(
-                f"identifier.pre_layers must start at the datasets' state dim, got "
-                f"{cfg.identifier.pre_layers!r}, but {path!r} holds s = {s}"
+                f"identifier.encoder.pre_layers must start at the datasets' state dim, got "
+                f"{cfg.identifier.encoder.pre_layers!r}, but {path!r} holds s = {s}"
             )

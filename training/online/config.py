@@ -96,7 +96,7 @@ class OnlineConfig:
     """Held-out evaluation set."""
     identifier: IdentifierConfig = field(default_factory=IdentifierConfig.flocking)
     """The identifier (encoder + solver); online default: the pairwise calibration φ(w, Y)
-    (``--identifier.calibration monotone`` gives the earlier elementwise one)."""
+    (``--identifier.calibration.kind monotone`` gives the earlier elementwise one)."""
 
     def lr_at(self, step: int) -> float:
         """Learning rate of update ``step`` (0-based): a pure function, so resume needs no state."""
@@ -163,8 +163,8 @@ def check_online(cfg: OnlineConfig) -> None:
     check_evaluation(cfg.env, cfg.evaluation)
     need(
         cfg.identifier.state_dim == 2,
-        "identifier.pre_layers",
-        cfg.identifier.pre_layers,
+        "identifier.encoder.pre_layers",
+        cfg.identifier.encoder.pre_layers,
         "a tuple starting at 2 (the windows hold x, y positions)",
     )
     check_spec(cfg.rerun)
