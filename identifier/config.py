@@ -84,7 +84,9 @@ class IdentifierConfig:
         data = nested(raw, source)
         parts: dict[str, Any] = {}
         for name, part_cls in PARTS.items():
-            values = {k: tuple(v) if isinstance(v, list) else v for k, v in data[name].items()}
+            values: dict[str, Any] = {
+                k: tuple(v) if isinstance(v, list) else v for k, v in data[name].items()
+            }
             known = {f.name for f in dataclasses.fields(part_cls)}
             unknown = set(values) - known
             if unknown:

@@ -53,7 +53,7 @@ def nested(raw: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
         ValueError: for a key that is neither a part nor a flat field (naming ``source``).
     """
     if set(raw) <= set(PARTS) and all(isinstance(v, dict) for v in raw.values()):
-        return {p: dict(raw.get(p, {})) for p in PARTS}  # type: ignore[arg-type]
+        return {p: dict(raw.get(p, {})) for p in PARTS}
     unknown = set(raw) - set(FLAT)
     if unknown:
         raise ValueError(f"{source} has unknown identifier_config keys {sorted(unknown)}")

@@ -232,12 +232,16 @@ class GraphIdentifier(nn.Module):
     ) -> tuple[torch.Tensor, SolverState]:
         """Algorithm 1 on the (B, n, n) distances: the full solver or its kNN twin."""
         cfg = self.config.solver
-        kw = {"iterations": cfg.iterations, "tol": cfg.tol, "state": start,
-              "grad_iterations": cfg.grad_iterations, "method": cfg.method}  # fmt: skip
         if cfg.knn is not None and cfg.knn < dist.shape[-1] - 1:
-            graph = solve_graph_knn(dist=dist, k_prime=cfg.knn, alpha=alpha, beta=beta, **kw)
+            graph = solve_graph_knn(
+                dist=dist, k_prime=cfg.knn, alpha=alpha, beta=beta, iterations=cfg.iterations,
+                tol=cfg.tol, state=start, grad_iterations=cfg.grad_iterations, method=cfg.method,
+            )  # fmt: skip
             return to_dense(graph), graph.state
-        return solve_graph(dist, alpha, beta, return_state=True, **kw)
+        return solve_graph(
+            dist, alpha, beta, iterations=cfg.iterations, tol=cfg.tol, state=start,
+            grad_iterations=cfg.grad_iterations, method=cfg.method, return_state=True,
+        )  # fmt: skip
 
     def with_solver(self, *, iterations: int) -> GraphIdentifier:
         """A view of this model (sharing its parameters and buffers) whose solver runs at most
