@@ -167,6 +167,10 @@ def solve_graph(
 ) -> torch.Tensor | tuple[torch.Tensor, SolverState]:
     """Solve the log-degree graph-learning problem with Algorithm 1, batched and differentiable.
 
+    The one entry to the dense solver; ``method`` picks the back-end. Its public twin
+    :func:`identifier.solve_graph_knn` solves the same problem restricted to each node's k′
+    nearest candidates (O(n·k′) memory, a sparse result), with the same ``method`` argument.
+
     Args:
         dist: (B, n, n) or (n, n) squared distances ``Y`` (symmetric, non-negative; the diagonal
             is ignored), float32 or float64.
