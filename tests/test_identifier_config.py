@@ -161,18 +161,23 @@ def test_every_flat_field_has_one_place_and_the_back_end_keeps_its_meaning() -> 
 
 
 def test_shipped_flat_checkpoints_read_field_for_field() -> None:
+    """Every field a shipped model reads keeps its value; with the motion encoder the fields
+    it never read (first-order layers, standardize) are the only ones reset."""
     root = Path(__file__).resolve().parents[1]
     paths = sorted(root.glob("checkpoints/*.pt"))
-    assert paths, "no shipped checkpoint to read"
+    assert any(p.name == "motion.pt" for p in paths) and len(paths) >= 7
+    unread = {*EncoderConfig.FIRST_ORDER_ONLY, "pre_layers", "standardize"}
     for path in paths:
         raw = dict(load_checkpoint(path)["identifier_config"])
         cfg = IdentifierConfig.from_dict(raw)
-        if "solver_iterations" not in raw:
-            continue  # already by part
+        assert "solver_iterations" in raw, f"{path.name} is not a flat (old) config any more"
+        motion = raw.get("encoder") == "motion"
+        assert motion == (cfg.encoder.kind == "motion")
         for key, (part, name) in FLAT.items():
-            if key in raw and key != "solver_compiled" and raw[key] != {}:
-                got = getattr(getattr(cfg, part), name)
-                want = tuple(raw[key]) if isinstance(raw[key], list) else raw[key]
-                if key == "motion":
-                    got = dataclasses.asdict(got)
-                assert got == want or cfg.encoder.kind == "motion", (path.name, key)
+            if key not in raw or key == "solver_compiled" or (motion and key in unread):
+                continue
+            got = getattr(getattr(cfg, part), name)
+            got = dataclasses.asdict(got) if key == "motion" else got
+            want = tuple(raw[key]) if isinstance(raw[key], list) else raw[key]
+            assert got == want, (path.name, key, got, want)
+        assert cfg.state_dim == raw["pre_layers"][0]
