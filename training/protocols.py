@@ -225,6 +225,12 @@ def default_params(protocol: str) -> dict[str, dict[str, Any]]:
     }
 
 
+def feasible_degree(avg_degree: float, n: int) -> float:
+    """Kalofolias' target average degree capped at n − 2, the largest it accepts for n robots
+    (a degree tuned on larger validation teams then still applies to the smallest cells)."""
+    return min(float(avg_degree), float(n - 2))
+
+
 def baseline_methods(
     protocol: str, iterations: int, params: dict[str, dict[str, Any]] | None = None
 ) -> dict[str, Method]:
@@ -235,7 +241,9 @@ def baseline_methods(
     acc, acc1 = prm["acceleration_regression"], prm["acceleration_regression_first_order"]
     return {
         "paper_baseline": lambda x: baselines.paper_baseline(x, **pb, iterations=iterations),
-        "kalofolias": lambda x: baselines.kalofolias(x, **kal, iterations=iterations),
+        "kalofolias": lambda x: baselines.kalofolias(
+            x, avg_degree=feasible_degree(kal["avg_degree"], x.shape[1]), iterations=iterations
+        ),
         "distance_threshold": lambda x: baselines.distance_threshold(x, **thr),
         "neg_mean_distance": baselines.neg_mean_distance,
         "partial_correlation": lambda x: baselines.partial_correlation(
