@@ -73,6 +73,9 @@ def lines_by_group(
             ax.set_yscale("log")
         if log_x:
             ax.set_xscale("log")
+            ticks = sorted({float(g["empty"][x_key]) for g in sub})
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.minorticks_off()
         ax.grid(alpha=0.3)
     axes[0][-1].legend(fontsize=7, loc="best")
     fig.tight_layout()
