@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import envs
@@ -152,8 +152,15 @@ def _kkt_residual(w: torch.Tensor, dist: torch.Tensor, alpha: float, beta: float
     return float(torch.minimum(w[iu[0], iu[1]], grad[iu[0], iu[1]]).abs().max())
 
 
+STOPS_BEFORE_60 = np.array([[-0.09764789, 1.3756283], [-1.80694983, -0.91526651],
+                            [-1.14373063, 1.10819988], [-1.87604968, -1.01312035],
+                            [-0.32903746, 0.35052142]])  # fmt: skip
+"""A drawn case (α = 2, β = 3) whose solver converges at iteration 59."""
+
+
 @SETTINGS
 @given(point_clouds(min_n=4), st.floats(0.2, 3.0), st.floats(0.2, 3.0))
+@example(STOPS_BEFORE_60, 2.0, 3.0)
 def test_kkt_residual_falls_with_iterations(pos: np.ndarray, alpha: float, beta: float) -> None:
     """Run to convergence, the KKT residual is < 1e-6 (scaled) and no node is isolated.
 
@@ -173,5 +180,9 @@ def test_kkt_residual_falls_with_iterations(pos: np.ndarray, alpha: float, beta:
     assert bool(state.converged)
     assert torch.all(w.sum(-1) > 0), "isolated node after convergence"
     final = _kkt_residual(w, dist, alpha, beta)
-    assert final <= early[0] + 1e-12
+    # Compared only with iterates before the converged one: where the stopping test fires
+    # before 60 iterations, the fixed-60 run has gone past it and may be closer still (seen:
+    # converged at 59 with 4.6e-9, the 60th iterate 2.0e-9, on main's solver too).
+    if int(state.iterations.max()) > 60:
+        assert final <= early[0] + 1e-12
     assert final < 1e-6 * (1 + float(dist.max()))
