@@ -10,14 +10,15 @@ import pytest
 import torch
 
 import envs
-from identifier import GraphIdentifier, metrics
+from identifier import GraphIdentifier, baselines, metrics
 from training.config import EvaluateConfig
 from training.evaluate import run
-from training.protocols import flocking_episode
+from training.protocols import flocking_episode, physical_cells
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOCKING = ROOT / "checkpoints" / "flocking.pt"
 FORMATION = ROOT / "checkpoints" / "formation.pt"
+MOTION = ROOT / "checkpoints" / "motion.pt"
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +136,7 @@ def test_flocking_model_meets_its_targets_against_the_best_baseline(
 
 
 def test_shipped_checkpoints_load() -> None:
-    for path in (FLOCKING, FORMATION):
+    for path in (FLOCKING, FORMATION, MOTION):
         model = GraphIdentifier.from_checkpoint(path)
         adj = model(torch.randn(1, 6, 12, 2))
         assert adj.shape == (1, 6, 6)
@@ -167,3 +168,25 @@ def test_shipped_formation_checkpoint_on_fresh_graphs() -> None:
         empty = metrics.l1_sum(torch.zeros_like(target), target).sum()
         assert float(metrics.auroc(pred, target).mean()) >= 0.99, (n, p)
         assert float(metrics.l1_sum(pred, target).sum() / empty) <= 0.25, (n, p)
+
+
+def test_shipped_motion_checkpoint_reads_motion() -> None:
+    """Physical formation windows the model never saw (n = 20, p = 0.2, 500 steps, another seed
+    than the protocol's): the motion model ranks the edges better than the acceleration
+    regression it is fed (measured 0.94 against 0.89) and far better than the first-wave
+    formation model, which reads the window as a covariance (0.79)."""
+    cfg = EvaluateConfig(
+        seed=123, physical_robots=20, physical_windows=(500,), physical_strides=(1,),
+        physical_episodes=2, p_values=(0.2,),
+    )  # fmt: skip
+    (cell,) = physical_cells(cfg)
+    truth = (cell.target > 0.1).double()
+    motion = GraphIdentifier.from_checkpoint(MOTION).eval()
+    first_wave = GraphIdentifier.from_checkpoint(FORMATION).eval()
+    with torch.no_grad():
+        ours = float(metrics.auroc(motion(cell.states.float()).double(), truth).mean())
+        covariance = float(metrics.auroc(first_wave(cell.states.float()).double(), truth).mean())
+    regression = float(metrics.auroc(baselines.acceleration_regression(cell.states), truth).mean())
+    assert ours >= 0.9
+    assert ours >= regression
+    assert ours >= covariance + 0.1
