@@ -34,7 +34,7 @@ import dataclasses, json, sys, tempfile, time
 import torch
 torch.set_num_threads(1)
 import training.online as on
-from training.config import OnlineConfig
+from training.online import OnlineConfig
 seed, steps, clock, device = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
 tick = time.process_time if clock == "cpu" else time.perf_counter
 spent = {"loop": 0.0, "eval": 0.0}
@@ -51,11 +51,17 @@ with tempfile.TemporaryDirectory() as tmp:
         OnlineConfig(), rerun="none", progress=False, run_root=tmp, device=device
     )
     on.train_online(dataclasses.replace(base, steps=4, name="warm", seed=seed))
-    on._Loop.run = timed(on._Loop.run, "loop")
-    on._Loop._evaluate = timed(on._Loop._evaluate, "eval")
+    loop_class = getattr(on, "_Loop", None)  # revisions before the loop timed itself
+    if loop_class is not None:
+        loop_class.run = timed(loop_class.run, "loop")
+        loop_class._evaluate = timed(loop_class._evaluate, "eval")
     res = on.train_online(dataclasses.replace(base, steps=steps, name="run", seed=seed))
+if loop_class is None:  # TrainResult.seconds: the loop without its held-out evaluations
+    loop = res.seconds["loop_cpu" if clock == "cpu" else "loop"]
+else:
+    loop = spent["loop"] - spent["eval"]
 final = {k: float(v) for k, v in res.final_eval.items()}
-print(json.dumps({"updates_per_s": steps / (spent["loop"] - spent["eval"]), "final": final}))
+print(json.dumps({"updates_per_s": steps / loop, "final": final}))
 """
 
 

@@ -24,7 +24,7 @@ import envs
 from envs.controllers import action_function
 from envs.graphs import bump, distances, sigma_norm
 from identifier import baselines, metrics
-from training.protocols import FLOCKING_CONFIGS
+from training.evaluation.protocols import FLOCKING_CONFIGS
 from training.windows import persistent_outages
 
 ROOT = Path(__file__).resolve().parents[1]

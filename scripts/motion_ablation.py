@@ -27,9 +27,15 @@ import numpy as np
 import torch
 
 from identifier import GraphIdentifier, IdentifierConfig, baselines, metrics
-from training.config import EvaluateConfig
-from training.motion_train import MotionTrainConfig, train_motion
-from training.protocols import Cell, flocking_cells, formation_cells, outage_cells, physical_cells
+from training.evaluation import EvaluateConfig
+from training.evaluation.protocols import (
+    Cell,
+    flocking_cells,
+    formation_cells,
+    outage_cells,
+    physical_cells,
+)
+from training.motion import MotionTrainConfig, train_motion
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -115,7 +121,7 @@ def main() -> None:
     }
     for name, change in VARIANTS.items():
         base = IdentifierConfig.motion_aware()
-        ident = dataclasses.replace(base, motion=dataclasses.replace(base.motion, **change))
+        ident = base.replace(encoder={"motion": dataclasses.replace(base.encoder.motion, **change)})
         out = Path(args.work) / f"{name.replace(' ', '_').replace('→', 'to')}.pt"
         cfg = MotionTrainConfig(steps=args.steps, seed=args.seed, out=str(out),
                                 identifier=ident, progress=False)  # fmt: skip

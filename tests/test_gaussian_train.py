@@ -1,4 +1,4 @@
-"""training.gaussian_train (the formation-sampler training) and train_step's item weights."""
+"""training.gaussian (the formation-sampler training) and train_step's item weights."""
 
 from __future__ import annotations
 
@@ -11,15 +11,12 @@ import torch
 
 import envs
 from identifier import GraphIdentifier, IdentifierConfig, metrics
-from training.gaussian_train import GaussianTrainConfig, train_gaussian
-from training.step import train_step
+from training.core.step import train_step
+from training.gaussian import GaussianTrainConfig, train_gaussian
 
-SMALL = dataclasses.replace(
-    IdentifierConfig.formation(),
-    pre_layers=(2, 8, 4),
-    post_layers=None,
-    solver_iterations=80,
-    grad_iterations=10,
+SMALL = IdentifierConfig.formation().replace(
+    encoder={"pre_layers": (2, 8, 4), "post_layers": None},
+    solver={"iterations": 80, "grad_iterations": 10},
 )
 
 

@@ -16,16 +16,17 @@ import pytest
 import torch
 
 from identifier import GraphIdentifier, IdentifierConfig
-from training.config import EpisodeConfig, OfflineConfig, RecordConfig
-from training.dataset import open_dataset
+from training.core.dataset import open_dataset
+from training.core.model import seeded_model
 from training.offline import (
-    _build_model,
+    OfflineConfig,
     epoch_plan,
     heldout_split,
     parameter_digest,
     train_offline,
 )
-from training.record import record
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,7 +61,7 @@ def tiny_config(tmp_path: Path, data: Path, **overrides: object) -> OfflineConfi
         name="tiny",
         device="cpu",
         progress=False,
-        identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5),
+        identifier=IdentifierConfig().replace(solver={"iterations": 60, "grad_iterations": 5}),
     )
     return dataclasses.replace(cfg, **overrides)
 
@@ -72,7 +73,7 @@ def _rows(run_dir: Path, split: str) -> list[dict]:
 
 def test_tiny_offline_run_learns(tmp_path: Path, tiny_dataset: Path) -> None:
     cfg = tiny_config(tmp_path, tiny_dataset)
-    initial = _build_model(cfg, torch.device("cpu")).state_dict()
+    initial = seeded_model(cfg.identifier, cfg.seed).state_dict()
     result = train_offline(cfg)
     train = _rows(result.run_dir, "train")
     assert [r["step"] for r in train] == list(range(1, 7))
@@ -108,7 +109,7 @@ def test_resume_equals_uninterrupted(
 ) -> None:
     # 7 steps cross an epoch boundary (3 minibatches per epoch); the run dies right after
     # its step-4 checkpoint and resumes mid-epoch (a resumed run keeps its --steps).
-    import training.offline as offline
+    import training.offline.run as offline
 
     straight = train_offline(tiny_config(tmp_path / "a", tiny_dataset, steps=7))
     save = offline.save_training_state
@@ -142,13 +143,14 @@ def test_bad_config_is_a_clear_error(tmp_path: Path, tiny_dataset: Path) -> None
 
 SCRIPT = """
 import os, sys, torch
-from training.config import OfflineConfig
+from training.offline import OfflineConfig
 from training.offline import parameter_digest, train_offline
 from identifier import IdentifierConfig
 torch.set_num_threads(1)
 cfg = OfflineConfig(datasets=(sys.argv[1],), heldout_fraction=0.25, steps=4, batch_size=4,
     seed=1, eval_every=2, checkpoint_every=2, run_root=sys.argv[2], name="ddp", device="cpu",
-    progress=False, identifier=IdentifierConfig(solver_iterations=60, grad_iterations=5))
+    progress=False,
+    identifier=IdentifierConfig().replace(solver={"iterations": 60, "grad_iterations": 5}))
 result = train_offline(cfg)
 with open(os.path.join(sys.argv[2], f"rank{os.environ['RANK']}.txt"), "w") as fh:
     fh.write(parameter_digest(result.model))
@@ -173,7 +175,7 @@ def test_two_process_replicas_stay_identical(tmp_path: Path, tiny_dataset: Path)
     assert digests[0] == digests[1]
     run_dir = tmp_path / "ddp"
     ckpt = GraphIdentifier.from_checkpoint(run_dir / "checkpoint.pt")
-    initial = _build_model(tiny_config(tmp_path, tiny_dataset), torch.device("cpu")).state_dict()
+    initial = seeded_model(tiny_config(tmp_path, tiny_dataset).identifier, 0).state_dict()
     assert any(not torch.equal(initial[k], v) for k, v in ckpt.state_dict().items())
     assert parameter_digest(ckpt) == digests[0]
     assert [r["step"] for r in _rows(run_dir, "train")] == [1, 2, 3, 4]  # rank 0 writes once
@@ -190,13 +192,13 @@ def test_cli_record_then_train_offline(tmp_path: Path) -> None:
     assert "windows: 6 in 1 chunks (d = 20; n=5: 6)" in proc.stdout
     train = [*run, "train-offline", "--datasets", str(data), "--steps", "2", "--batch-size", "2"]
     train += ["--run-root", str(tmp_path / "runs"), "--name", "cli", "--device", "cpu"]
-    train += ["--no-progress", "--identifier.solver-iterations", "30"]
+    train += ["--no-progress", "--identifier.solver.iterations", "30"]
     proc = subprocess.run(train, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "updates: 2" in proc.stdout
     assert (tmp_path / "runs" / "cli" / "checkpoint.pt").is_file()
     help_out = subprocess.run(
-        [sys.executable, "-m", "training.offline", "--help"],
+        [*run, "train-offline", "--help"],
         capture_output=True,
         text=True,
         cwd=ROOT,

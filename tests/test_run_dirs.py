@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 
 from identifier import IdentifierConfig
-from training.config import EpisodeConfig, EvalConfig, OfflineConfig, OnlineConfig, RecordConfig
-from training.offline import train_offline
-from training.online import train_online
-from training.record import record
-from training.runtime import RunLock
+from training.core.runtime import RunLock
+from training.offline import OfflineConfig, train_offline
+from training.online import EvalConfig, OnlineConfig, train_online
+from training.record import RecordConfig, record
+from training.windows import EpisodeConfig
 
 
 def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
@@ -31,8 +31,8 @@ def tiny(tmp_path: Path, **kw: object) -> OnlineConfig:
         device="cpu",
         episodes=EpisodeConfig(n_robots=(5,), max_cycles=20),
         evaluation=EvalConfig(n_robots=(6,), desired_distance=(0.7,), windows_per_episode=1),
-        identifier=IdentifierConfig(
-            calibration="pairwise", solver_iterations=40, grad_iterations=4
+        identifier=IdentifierConfig().replace(
+            calibration={"kind": "pairwise"}, solver={"iterations": 40, "grad_iterations": 4}
         ),
     )
     return dataclasses.replace(cfg, **kw)
@@ -84,7 +84,7 @@ class _Killed(Exception):
 def test_resume_of_a_run_killed_before_its_first_checkpoint_restarts_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import training.online as online
+    import training.online.loop as online
 
     straight = train_online(tiny(tmp_path / "a"))
 
@@ -126,7 +126,7 @@ def _offline(tmp_path: Path, **kw: object) -> OfflineConfig:
         name="off",
         device="cpu",
         progress=False,
-        identifier=IdentifierConfig(solver_iterations=30, grad_iterations=3),
+        identifier=IdentifierConfig().replace(solver={"iterations": 30, "grad_iterations": 3}),
     )
     return dataclasses.replace(cfg, **kw)
 

@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from identifier import baselines
-from training.config import EvaluateConfig
-from training.protocols import Cell, baseline_methods, feasible_degree
-from training.tuning import GRIDS, _combinations, _score, tune
+from training.evaluation.config import EvaluateConfig
+from training.evaluation.methods import baseline_methods, feasible_degree
+from training.evaluation.protocols import Cell
+from training.evaluation.tuning import GRIDS, _combinations, _score, tune
 from training.windows import gaussian_batch
 
 
