@@ -89,4 +89,7 @@ def test_motion_checkpoint(tmp_path: Path) -> None:
         identifier=IdentifierConfig.motion_aware().replace(solver={"iterations": 20}),
     )  # fmt: skip
     train_motion(cfg)
-    _check(load_checkpoint(cfg.out), 5, "Gaussian sampler")
+    # every source of the mix is named, the transients included (the shipped motion.pt's
+    # description, written before this check, leaves them out)
+    sources = ("physical formation", "formation transients", "flocking", "Gaussian sampler")
+    _check(load_checkpoint(cfg.out), 5, *sources)
