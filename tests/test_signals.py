@@ -122,9 +122,12 @@ def test_offline_training_stops_at_a_signal_and_resumes_exactly(
 
     monkeypatch.setattr(offline, "train_step", signalled_at_3)
     cfg = _offline(tmp_path / "b", steps=6, eval_every=2)
+    # the handler the run found (Python's default_int_handler, or SIG_IGN when the suite was
+    # started in the background by a non-interactive shell) is the one it must leave behind
+    before = signal.getsignal(signal.SIGINT)
     with pytest.raises(Interrupted, match="SIGINT: stopped after update 3"):
         offline.train_offline(cfg)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+    assert signal.getsignal(signal.SIGINT) is before  # handlers restored
     monkeypatch.undo()
     run_dir = tmp_path / "b" / "runs" / "off"
     assert load_checkpoint(run_dir / "checkpoint.pt")["progress"]["step"] == 3
