@@ -44,7 +44,11 @@ def rollout(cfg: MonitorConfig, checkpoint: str | None) -> dict[str, MonitorResu
         "least-squares": NominalLeastSquares(ep.nominal, ep.env.dt, ridge=cfg.ridge)
     }
     if checkpoint is not None:
-        idents["learned"] = learned_identifier(checkpoint)
+        idents["learned (weights)"] = learned_identifier(checkpoint, "weights")
+        try:  # models with pair logits (the motion encoder) also report per-pair probabilities
+            idents["learned (probability)"] = learned_identifier(checkpoint, "probability")
+        except ValueError:
+            pass
     i, j = ep.links.T
     weights: dict[str, list[np.ndarray]] = {k: [] for k in idents}
     ends = []
@@ -119,7 +123,7 @@ def main() -> None:
             delays = [m["delay_median"] for m in ms]
             mean = {k: float(np.nanmean([m[k] for m in ms])) for k in ms[0]}
             rows.append((name, d, r, c, b, mean, float(np.nanmax(delays))))
-            print(f"{name:13s} d={d:5d} ({d * 0.04:5.0f} s) ratio={r} confirm={c} {b:10s} "
+            print(f"{name:21s} d={d:5d} ({d * 0.04:5.0f} s) ratio={r} confirm={c} {b:10s} "
                   f"recall={mean['recall']:.3f} FA={mean['false_alarm_rate']:.4f} "
                   f"FA-links={mean['false_alarm_links']:.3f} delay med={mean['delay_median']:.1f} "
                   f"p90={mean['delay_p90']:.1f}", flush=True)  # fmt: skip

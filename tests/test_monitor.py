@@ -27,6 +27,7 @@ CFG = MonitorConfig(
     n_robots=8, p=0.5, stiffness=5.0, damping_gain=1.0, window=250, windows=10, burn_in=100,
     collapse_ratio=0.4, confirm_windows=1, seed=3, rerun="none",
 )  # fmt: skip
+CHECKPOINTS = pathlib.Path(__file__).resolve().parents[1] / "checkpoints"
 LINK = 2  # index of the scheduled link in the nominal edge list
 START = CFG.burn_in + 3 * CFG.window + 100  # inside window 4
 
@@ -143,3 +144,29 @@ def test_example_prints_the_alarm(tmp_path: pathlib.Path) -> None:
         timeout=120, check=True,
     )  # fmt: skip
     assert "window  5 (step 1250): raised [(0, 1)]" in proc.stdout and rrd.stat().st_size > 0
+
+
+def test_learned_monitor_reads_each_links_own_probability() -> None:
+    """With the motion model's pair probabilities (the learned default) the failed link drops
+    far below its baseline while the other links stay level, and it is alarmed in time."""
+    cfg = dataclasses.replace(CFG, identifier="learned")
+    assert cfg.learned_output == "probability"
+    result = run_monitor(cfg, outages=_outage())
+    base, during = result.weights[:3].mean(axis=0), result.weights[4:8]
+    assert during[:, LINK].max() < 0.1 * base[LINK]  # measured: 0.083 of 0.97 at most
+    others = np.delete(during, LINK, axis=1) / np.delete(base, LINK)
+    assert np.median(others) > 0.8  # measured: 0.88-1.15 per link
+    assert detection_metrics(result)["recall"] == 1.0
+
+
+def test_learned_identifier_outputs() -> None:
+    from training.monitor import learned_identifier
+
+    with pytest.raises(ValueError, match="output must be 'probability' or 'weights', got 'logits'"):
+        learned_identifier(CHECKPOINTS / "motion.pt", "logits")
+    with pytest.raises(ValueError, match="needs a model with pair logits"):
+        learned_identifier(CHECKPOINTS / "formation.pt", "probability")
+    states = np.random.default_rng(0).normal(size=(6, 40, 2))
+    prob = learned_identifier(CHECKPOINTS / "motion.pt")(states)
+    assert prob.shape == (6, 6) and np.all((prob >= 0) & (prob <= 1))
+    assert np.allclose(prob, prob.T) and np.all(np.diag(prob) == 0)

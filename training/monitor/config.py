@@ -40,6 +40,10 @@ class MonitorConfig:
     checkpoint: str = "checkpoints/motion.pt"
     """The learned identifier's checkpoint (identifier = learned only): the motion-aware
     model, fed formation errors as the physical evaluation protocol feeds them."""
+    learned_output: Literal["probability", "weights"] = "probability"
+    """What the learned identifier reports per link (identifier = learned only): probability,
+    σ of the model's pair logit (each pair's own evidence); weights, Algorithm 1's output (one
+    link's collapse also moves its neighbours' weights: more false alarms)."""
     ridge: float = 1e-6
     """Least squares: Tikhonov weight relative to the normal matrix's mean diagonal."""
     collapse_ratio: float = 0.3

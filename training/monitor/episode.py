@@ -100,7 +100,7 @@ class MonitoredEpisode:
             identify = (
                 NominalLeastSquares(self.nominal, self.env.dt, ridge=cfg.ridge)
                 if cfg.identifier == "least-squares"
-                else learned_identifier(cfg.checkpoint)
+                else learned_identifier(cfg.checkpoint, cfg.learned_output)
             )
         return LinkMonitor(
             self.nominal, identify=identify, collapse_ratio=cfg.collapse_ratio,

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -72,18 +73,43 @@ class NominalLeastSquares:
         return adj
 
 
-def learned_identifier(checkpoint: str) -> Identify:
-    """A :class:`identifier.GraphIdentifier` checkpoint as an ``Identify`` (positions only)."""
+def learned_identifier(checkpoint: str | Path, output: str = "probability") -> Identify:
+    """A :class:`identifier.GraphIdentifier` checkpoint as an ``Identify`` (positions only).
+
+    Args:
+        checkpoint: the model's checkpoint file.
+        output: ``"probability"``: σ(s_ij) of the model's pair logits, each pair's own evidence
+            (models with pair logits: the motion encoder); ``"weights"``: Algorithm 1's
+            weights, which share each robot's degree barrier, so one link's collapse also
+            moves its neighbours' weights (benchmarks/results/link_faults.md: 4 to 5 times
+            the false alarms of the probabilities at d = 1000 and 2000 steps).
+
+    Raises:
+        ValueError: ``output`` is neither, or ``"probability"`` for a model without pair logits.
+    """
     import torch
 
     from identifier import GraphIdentifier
 
+    if output not in ("probability", "weights"):
+        raise ValueError(f"output must be 'probability' or 'weights', got {output!r}")
     model = GraphIdentifier.from_checkpoint(checkpoint).eval()
+    if output == "probability" and model.config.encoder.kind != "motion":
+        raise ValueError(
+            f"output = 'probability' needs a model with pair logits (the motion encoder); "
+            f"{checkpoint} has encoder {model.config.encoder.kind!r}: use output = 'weights'"
+        )
     s = model.config.state_dim
 
     def identify(states: F64) -> F64:
         with torch.no_grad():
             x = torch.as_tensor(np.asarray(states)[..., :s], dtype=torch.float32)[None]
-            return model(x)[0].double().numpy()
+            if output == "weights":
+                return model(x)[0].double().numpy()
+            logits = model.identify(x).logits
+            if logits is None:  # checked above: the motion encoder always returns them
+                raise RuntimeError(f"{checkpoint} returned no pair logits")
+            prob = torch.sigmoid(logits[0].double())
+            return (prob * (1.0 - torch.eye(prob.shape[-1], dtype=prob.dtype))).numpy()
 
     return identify
