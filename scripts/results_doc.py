@@ -50,11 +50,10 @@ def render(template: str, root: Path = ROOT) -> str:
 
 def main() -> None:
     """Write docs/results.md."""
+    from training.evaluation.results import write_text  # atomic, as the tables were written
+
     page = render(TEMPLATE.read_text())
-    out = ROOT / "docs" / "results.md"
-    tmp = out.with_suffix(".md.tmp")
-    tmp.write_text(page)
-    tmp.replace(out)
+    write_text(ROOT / "docs" / "results.md", page)
     print(f"wrote docs/results.md ({len(page.splitlines())} lines)")
 
 

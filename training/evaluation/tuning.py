@@ -20,7 +20,7 @@ import torch
 
 from identifier import metrics
 from training.evaluation.config import EvaluateConfig
-from training.evaluation.methods import baseline_methods, default_params
+from training.evaluation.methods import baseline_methods, default_params, feasible_degree
 from training.evaluation.protocols import Cell
 
 VALIDATION_SEED_OFFSET = 7919
@@ -96,12 +96,15 @@ def tune(
     chosen: dict[str, dict[str, Any]] = {}
     scores: dict[str, float] = {}
     defaults = default_params(protocol)
+    smallest = min(c.target.shape[-1] for c in cells)
     for name, grid in GRIDS.items():
         best, best_score = defaults[name], -math.inf
         for combo in _combinations(grid):
-            smallest = min(c.target.shape[-1] for c in cells)
-            if name == "kalofolias" and combo["avg_degree"] > smallest - 2:
-                continue
+            if (
+                name == "kalofolias"
+                and feasible_degree(combo["avg_degree"], smallest) < combo["avg_degree"]
+            ):
+                continue  # capped, it would be a degree the validation teams cannot take
             method = baseline_methods(protocol, cfg.iterations, {name: combo})[name]
             value = _score(method, cells, metric, threshold)
             if value > best_score + 1e-12:

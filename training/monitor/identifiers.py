@@ -109,7 +109,6 @@ def learned_identifier(checkpoint: str | Path, output: str = "probability") -> I
             logits = model.identify(x).logits
             if logits is None:  # checked above: the motion encoder always returns them
                 raise RuntimeError(f"{checkpoint} returned no pair logits")
-            prob = torch.sigmoid(logits[0].double())
-            return (prob * (1.0 - torch.eye(prob.shape[-1], dtype=prob.dtype))).numpy()
+            return torch.sigmoid(logits[0].double()).fill_diagonal_(0.0).numpy()
 
     return identify
