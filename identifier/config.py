@@ -148,11 +148,13 @@ class IdentifierConfig:
     @classmethod
     def motion_aware(cls) -> IdentifierConfig:
         """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
-        any frame spacing; motion evidence (acceleration regressions, learned local messages),
-        the spectral-precision and distance statistics, a pair network, Algorithm 1 and the
-        pairwise calibration φ(w, Y)."""
+        any frame spacing; motion evidence (per-robot and reciprocal acceleration regressions,
+        learned local messages), the spectral-precision and distance statistics, a pair network,
+        Algorithm 1 and the pairwise calibration φ(w, Y)."""
         return cls(
-            encoder=EncoderConfig(kind="motion"),
+            encoder=EncoderConfig(
+                kind="motion", motion=MotionConfig(reciprocal=True, global_ridge=1e-10)
+            ),
             features=FeaturesConfig(distance_power=None),
             solver=SolverConfig(iterations=300, grad_iterations=20),
             calibration=CalibrationConfig(kind="pairwise"),

@@ -203,7 +203,8 @@ class GraphIdentifier(nn.Module):
         x = self._check(states)
         logits = None
         if isinstance(self.encoder, MotionEncoder):
-            feat_dist, alpha, beta, logits = self.encoder(x)
+            # the caller's states too: the fixed statistics are computed in float64 from them
+            feat_dist, alpha, beta, logits = self.encoder(x, exact=states)
         else:
             if self.config.features.standardize:
                 x = standardize(x)

@@ -143,7 +143,8 @@ def solve_normal_equations(
     """Ridge least squares from the normal equations, with t-statistics.
 
     The columns are normalised to unit norm first (so ``ridge`` is relative and the answer does
-    not depend on the columns' units); a numerically singular system gets a stronger ridge.
+    not depend on the columns' units); a numerically singular system gets a stronger ridge
+    (each system alone: 1e-8, 1e-6, … added until its Cholesky factor exists).
 
     Args:
         gram: (..., q, q) ``XᵀX`` of each system.
@@ -164,9 +165,14 @@ def solve_normal_equations(
     eye = torch.eye(q, dtype=g.dtype, device=g.device)
     g = g + max(ridge, 1e-10) * eye
     chol, info = torch.linalg.cholesky_ex(g)
-    if bool((info > 0).any()):  # numerically singular: a stronger ridge
-        g = g + 1e-4 * eye
-        chol = torch.linalg.cholesky(g)
+    for extra in (1e-8, 1e-6, 1e-4, 1e-2):  # numerically singular systems: a stronger ridge
+        bad = info > 0
+        if not bool(bad.any()):
+            break
+        g = torch.where(bad[..., None, None], g + extra * eye, g)
+        chol, info = torch.linalg.cholesky_ex(g)
+    if bool((info > 0).any()):
+        raise ValueError("gram: the normal equations stay singular with a ridge of 1e-2")
     sol = torch.cholesky_solve(r.unsqueeze(-1), chol).squeeze(-1)
     inv_diag = torch.diagonal(torch.cholesky_inverse(chol), dim1=-2, dim2=-1)
     fit = (sol * r).sum(-1)

@@ -50,6 +50,12 @@ class MotionConfig:
     """Feed the spectral-precision scores (fixed statistic, for i.i.d. or slow signals)."""
     use_distance: bool = True
     """Feed the window-mean distances (in units of the window's nearest-neighbour distance)."""
+    reciprocal: bool = False
+    """Also feed the reciprocal regressions (every robot's equation solved jointly with
+    ``c_ij = c_ji``, :mod:`identifier.motion_reciprocal`) and take the fixed prior from the
+    reciprocal acceleration regression; needs ``use_global``. False: the first checkpoints."""
+    global_ridge: float = 1e-6
+    """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
 
     def __post_init__(self) -> None:
         """Validate every field (ValueError naming the field and the value)."""
@@ -59,10 +65,11 @@ class MotionConfig:
         _check_int("local_samples", self.local_samples, 3)
         _check_int("hidden", self.hidden, 1)
         _check_int("node_rounds", self.node_rounds, 0)
-        ridge = self.local_ridge
-        ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
-        if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
-            raise ValueError(f"motion.local_ridge must be a finite float > 0, got {ridge!r}")
+        for name in ("local_ridge", "global_ridge"):
+            ridge = getattr(self, name)
+            ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
+            if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
+                raise ValueError(f"motion.{name} must be a finite float > 0, got {ridge!r}")
         weight = self.prior_weight
         ok = isinstance(weight, int | float) and not isinstance(weight, bool)
         if not ok or not math.isfinite(float(weight)) or weight < 0:
@@ -72,13 +79,18 @@ class MotionConfig:
                 f"motion.prior_weight = {weight} does nothing with use_global = False; set "
                 "prior_weight = 0"
             )
-        for name in ("use_global", "use_local", "use_precision", "use_distance"):
+        for name in ("use_global", "use_local", "use_precision", "use_distance", "reciprocal"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")
         if not (self.use_global or self.use_local or self.use_precision or self.use_distance):
             raise ValueError(
                 "motion: at least one of use_global, use_local, use_precision, "
                 "use_distance must be True, got all False"
+            )
+        if self.reciprocal and not self.use_global:
+            raise ValueError(
+                "motion.reciprocal = True needs use_global = True (the reciprocal regressions "
+                "are global regressions), got use_global = False"
             )
         if self.basis > 0 and not self.use_local:
             raise ValueError(

@@ -42,6 +42,7 @@ from identifier.motion import (
 from identifier.motion_config import MotionConfig
 from identifier.motion_local import MessageBasis, local_regression, nearest, scatter_pairs
 from identifier.motion_pairs import CONTEXT, PairNetwork
+from identifier.motion_reciprocal import reciprocal_regression
 from identifier.precision import normalized_scores, spectral_precision
 
 __all__ = ["MotionEncoder", "local_regression", "pair_feature_count"]
@@ -49,6 +50,9 @@ __all__ = ["MotionEncoder", "local_regression", "pair_feature_count"]
 
 PRIOR_CHANNEL = CONTEXT + 4
 """Feature channel of the acceleration regression's pooled evidence slog(t_ij + t_ji)."""
+
+RECIPROCAL_CHANNEL = CONTEXT + 6
+"""Feature channel of the reciprocal acceleration regression's slog(t_ij) (``reciprocal``)."""
 
 DISTANCE_FRAMES = 256
 """Window-mean and minimum distances are taken over at most this many frames (evenly spaced)."""
@@ -75,6 +79,8 @@ def pair_feature_count(cfg: MotionConfig) -> int:
     width = CONTEXT
     if cfg.use_global:
         width += 6  # acceleration and velocity regressions, each symmetrised, + pooled
+    if cfg.reciprocal:
+        width += 2  # the reciprocal acceleration and velocity regressions (symmetric)
     if cfg.use_local:
         messages = cfg.basis if cfg.basis > 0 else 2
         width += 2 * messages + 1  # t-statistics symmetrised + candidate count
@@ -83,6 +89,14 @@ def pair_feature_count(cfg: MotionConfig) -> int:
     if cfg.use_distance:
         width += 3
     return width
+
+
+def _reciprocal_tstats(x64: torch.Tensor, ridge: float) -> torch.Tensor:
+    """(B, n, d, s) float64 windows -> (B, n, n, 2) t-statistics of the reciprocal acceleration
+    and first-order regressions (symmetric; :func:`reciprocal_regression`)."""
+    acc = reciprocal_regression(x64, ridge=ridge).tstat
+    vel = reciprocal_regression(x64, ridge=ridge, first_order=True).tstat
+    return torch.stack((acc, vel), dim=-1)
 
 
 def _context(x: torch.Tensor) -> torch.Tensor:
@@ -117,17 +131,26 @@ class MotionEncoder(nn.Module):
 
     def prior(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) features -> (B, n, n) fixed logits: ``prior_weight`` × the acceleration
-        regression's pooled evidence ``slog(t_ij + t_ji)`` (0 without the global regressions).
+        regression's pooled evidence ``slog(t_ij + t_ji)``, or with ``reciprocal`` the reciprocal
+        regression's ``slog(t_ij)`` (0 without the global regressions).
 
         Not learned: the pair network learns corrections on top of it, so where a window is
         unlike the training mix the identifier falls back to the regression's ranking."""
         if not self.cfg.use_global or self.cfg.prior_weight == 0:
             return feats.new_zeros(feats.shape[:-1])
-        return self.cfg.prior_weight * feats[..., PRIOR_CHANNEL]
+        channel = RECIPROCAL_CHANNEL if self.cfg.reciprocal else PRIOR_CHANNEL
+        return self.cfg.prior_weight * feats[..., channel]
 
-    def features(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, n, d, s) positions -> (B, n, n, width) symmetric pair features (unit-free)."""
+    def features(self, x: torch.Tensor, exact: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, n, d, s) positions -> (B, n, n, width) symmetric pair features (unit-free).
+
+        ``exact``: the same positions as the caller gave them (e.g. float64 before the cast to
+        the model's dtype); the global regressions run in float64 on them, since noise-free or
+        long windows make those regressions ill-conditioned.
+        """
         cfg = self.cfg
+        source = x if exact is None else exact
+        x64_in = standardize_positions(source.double()) if cfg.use_global else None
         x = standardize_positions(x)
         bsz, n, d, _ = x.shape
         sub = x if d <= DISTANCE_FRAMES else x[:, :, _even(d, DISTANCE_FRAMES, x.device)]
@@ -140,16 +163,18 @@ class MotionEncoder(nn.Module):
         local_r2 = x.new_zeros(bsz)
         parts = []
         with torch.no_grad():
-            if cfg.use_global:  # fixed statistics in float64: long windows, ill-conditioned
-                x64 = x.double()
-                fit = acceleration_regression(x64)
-                vel_t = velocity_regression(x64).tstat
+            if cfg.use_global:
+                x64 = x64_in
+                fit = acceleration_regression(x64, ridge=cfg.global_ridge)
+                vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
                 stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(x.dtype)
                 parts.append(_symmetric(_slog(stacked)))
                 # the pooled evidence of both equations, t_ij + t_ji, before any squashing
                 pooled = stacked + stacked.transpose(1, 2)
                 parts.append(_slog(pooled))
                 global_r2 = fit.r2.mean(-1).to(x.dtype)
+                if cfg.reciprocal:
+                    parts.append(_slog(_reciprocal_tstats(x64, cfg.global_ridge).to(x.dtype)))
             if cfg.use_precision:
                 q = normalized_scores(spectral_precision(x)).to(x.dtype)
                 parts.append(torch.tanh(q).unsqueeze(-1))
@@ -183,12 +208,13 @@ class MotionEncoder(nn.Module):
         return feats * offdiag_mask(n, dtype=x.dtype, device=x.device)[..., None]
 
     def forward(
-        self, states: torch.Tensor
+        self, states: torch.Tensor, exact: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Encode a batch of windows.
 
         Args:
             states: (B, n, d, s) positions (any units and frame spacing), d >= 3.
+            exact: the same positions at the caller's precision (see :meth:`features`).
 
         Returns:
             Y (B, n, n) = exp(−logits) off the diagonal (0 on it), α (B,), β (B,) and the
@@ -196,7 +222,7 @@ class MotionEncoder(nn.Module):
         """
         n = states.shape[1]
         off = offdiag_mask(n, dtype=states.dtype, device=states.device)
-        feats = self.features(states)
+        feats = self.features(states, exact)
         logits = (self.pairs(feats) + self.prior(feats)) * off
         dist = torch.exp(-logits.clamp(-30.0, 30.0)) * off
         z = torch.log(dist.sum((1, 2)) / (n * (n - 1))).unsqueeze(-1)
