@@ -91,12 +91,23 @@ def pair_feature_count(cfg: MotionConfig) -> int:
     return width
 
 
-def _reciprocal_tstats(x64: torch.Tensor, ridge: float) -> torch.Tensor:
-    """(B, n, d, s) float64 windows -> (B, n, n, 2) t-statistics of the reciprocal acceleration
-    and first-order regressions (symmetric; :func:`reciprocal_regression`)."""
-    acc = reciprocal_regression(x64, ridge=ridge).tstat
-    vel = reciprocal_regression(x64, ridge=ridge, first_order=True).tstat
-    return torch.stack((acc, vel), dim=-1)
+def _global_features(
+    x64: torch.Tensor, cfg: MotionConfig, dtype: torch.dtype
+) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """(B, n, d, s) float64 standardised windows -> the global regressions' pair features
+    (per-robot t-statistics symmetrised, their pooled evidence t_ij + t_ji and, with
+    ``cfg.reciprocal``, the reciprocal regressions' t-statistics), in ``dtype``, and the
+    acceleration regression's mean R² (B,)."""
+    fit = acceleration_regression(x64, ridge=cfg.global_ridge)
+    vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
+    stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(dtype)
+    # the pooled evidence of both equations, t_ij + t_ji, before any squashing
+    parts = [_symmetric(_slog(stacked)), _slog(stacked + stacked.transpose(1, 2))]
+    if cfg.reciprocal:
+        acc = reciprocal_regression(x64, ridge=cfg.global_ridge).tstat
+        vel = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True).tstat
+        parts.append(_slog(torch.stack((acc, vel), dim=-1).to(dtype)))
+    return parts, fit.r2.mean(-1).to(dtype)
 
 
 def _context(x: torch.Tensor) -> torch.Tensor:
@@ -163,18 +174,9 @@ class MotionEncoder(nn.Module):
         local_r2 = x.new_zeros(bsz)
         parts = []
         with torch.no_grad():
-            if cfg.use_global:
-                x64 = x64_in
-                fit = acceleration_regression(x64, ridge=cfg.global_ridge)
-                vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
-                stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(x.dtype)
-                parts.append(_symmetric(_slog(stacked)))
-                # the pooled evidence of both equations, t_ij + t_ji, before any squashing
-                pooled = stacked + stacked.transpose(1, 2)
-                parts.append(_slog(pooled))
-                global_r2 = fit.r2.mean(-1).to(x.dtype)
-                if cfg.reciprocal:
-                    parts.append(_slog(_reciprocal_tstats(x64, cfg.global_ridge).to(x.dtype)))
+            if x64_in is not None:
+                global_parts, global_r2 = _global_features(x64_in, cfg, x.dtype)
+                parts += global_parts
             if cfg.use_precision:
                 q = normalized_scores(spectral_precision(x)).to(x.dtype)
                 parts.append(torch.tanh(q).unsqueeze(-1))

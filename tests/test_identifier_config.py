@@ -21,6 +21,7 @@ from identifier.config import (
     SolverConfig,
 )
 from identifier.config_legacy import FLAT, nested
+from identifier.motion_config import MotionConfig
 
 BAD = {  # one value per field of each part that must be refused, naming <part>.<field>
     "encoder": {
@@ -177,7 +178,12 @@ def test_shipped_flat_checkpoints_read_field_for_field() -> None:
             if key not in raw or key == "solver_compiled" or (motion and key in unread):
                 continue
             got = getattr(getattr(cfg, part), name)
-            got = dataclasses.asdict(got) if key == "motion" else got
             want = tuple(raw[key]) if isinstance(raw[key], list) else raw[key]
+            if key == "motion":  # fields newer than the checkpoint keep the old behaviour
+                got = dataclasses.asdict(got)
+                newer = {k: v for k, v in got.items() if k not in want}
+                assert newer == {k: v for k, v in dataclasses.asdict(MotionConfig()).items()
+                                 if k in newer}, (path.name, newer)  # fmt: skip
+                got = {k: v for k, v in got.items() if k in want}
             assert got == want, (path.name, key, got, want)
         assert cfg.state_dim == raw["pre_layers"][0]
