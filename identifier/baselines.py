@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from identifier import motion
+from identifier import motion, motion_reciprocal
 from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
 from identifier.precision import normalized_scores
 from identifier.precision import spectral_precision as _precision_scores
@@ -239,3 +239,37 @@ def partial_correlation_centred(traj: torch.Tensor) -> torch.Tensor:
     diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(prec.dtype).tiny)
     pcorr = (-prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))).abs()
     return _out(pcorr, squeeze)
+
+
+def reciprocal_regression(
+    traj: torch.Tensor,
+    ridge: float = 1e-10,
+    *,
+    signed: bool = True,
+    first_order: bool = False,
+) -> torch.Tensor:
+    """Influence of j on i with every robot's equation solved jointly and ``c_ij = c_ji``.
+
+    The reciprocal counterpart of :func:`acceleration_regression`
+    (:func:`identifier.motion_reciprocal.reciprocal_regression`): one coefficient per pair,
+    shared by robot i's and robot j's equations, so short or slow windows that leave each
+    robot's own equation underdetermined can still pin the graph down. Scores: the coefficient
+    (``signed``: attraction counts as an edge) or its absolute value, normalised by the mean
+    of the ⌈n/2⌉ strongest pairs.
+
+    Args:
+        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
+        ridge: Tikhonov weight on the normalised joint normal equations.
+        signed: keep the coefficients' sign (else absolute values).
+        first_order: the next step instead of the acceleration as the target.
+
+    Returns:
+        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
+    """
+    if not ridge >= 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    x, squeeze = _batched(traj)
+    coef = motion_reciprocal.reciprocal_regression(x, ridge=ridge, first_order=first_order).coef
+    pair = coef if signed else coef.abs()
+    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
+    return _out(_top_normalised(pair), squeeze)

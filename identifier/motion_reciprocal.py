@@ -11,34 +11,28 @@ positions of 20 bodies span too few directions for any one robot's equation, but
 together pin the symmetric coefficient matrix down.
 
 Model of robot i's equation (shared by the s axes, one intercept per robot and axis):
-``target_i(t) = Σ_j c_ij x_j(t) + b_i vel_i(t) + o_i + noise`` with ``c_ij = c_ji`` (j ≠ i),
-``c_ii`` free; ``target`` is the acceleration (second difference) or, first order, the next
-frame's step ``x(t+1) − x(t)`` (no velocity column). Least squares over all equations at once,
-pooled residual variance for the t-statistics. Fixed statistic: no parameters, no gradient.
+``target_i(t) = Σ_j c_ij x_j(t) + b_i vel_i(t) + o_i + noise`` with ``C = Cᵀ``; ``target`` is
+the acceleration (second difference) or, first order, the next frame's step
+``x(t+1) − x(t)`` (no velocity column). Least squares over all equations at once, one pooled
+residual variance for the t-statistics. Fixed statistic: no parameters, no gradient.
+
+How it is solved, exactly and in O(n⁴) rather than the O(n⁶) of a dense solve over the
+n(n + 1)/2 unknowns. With the intercepts removed by centring and the own velocity partialled
+out, robot i's Gram matrix of the positions is ``K − ũ_i ũ_iᵀ`` (K = the positions' Gram
+matrix, shared; ũ_i = their inner products with robot i's velocity over its norm). Without the
+rank-one terms the normal equations are the Lyapunov equation ``CK + KC = H + Hᵀ`` (H_ij =
+<target_i, x_j>), solved in K's eigenbasis; the n rank-one terms enter through the Woodbury
+identity (an n × n capacitance matrix), and so do the diagonal of the inverse (the
+coefficients' variances).
 """
 
 from __future__ import annotations
 
-import functools
-
 import torch
 
-from identifier.motion import Regression, finite_differences, solve_normal_equations
+from identifier.motion import Regression, finite_differences
 
 __all__ = ["reciprocal_regression"]
-
-
-@functools.lru_cache(maxsize=16)
-def _pair_index(n: int, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
-    """(n, n) index of the unique coefficient of pair (i, j) (symmetric, diagonal included) and
-    the flat (n·n·n,) positions ``p(i, j)·q + p(i, k)`` of the joint Gram matrix's entries."""
-    iu = torch.triu_indices(n, n, device=device)
-    q = iu.shape[1]
-    idx = torch.empty(n, n, dtype=torch.long, device=device)
-    idx[iu[0], iu[1]] = torch.arange(q, device=device)
-    idx[iu[1], iu[0]] = torch.arange(q, device=device)
-    flat = (idx.unsqueeze(2) * q + idx.unsqueeze(1)).reshape(-1)  # [i, j, k]
-    return idx, flat
 
 
 def _centre_axes(a: torch.Tensor) -> torch.Tensor:
@@ -47,16 +41,36 @@ def _centre_axes(a: torch.Tensor) -> torch.Tensor:
     return a.transpose(2, 3).flatten(start_dim=2)
 
 
-def _row_systems(
-    x: torch.Tensor, first_order: bool
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, int]:
-    """Each robot's normal equations in the positions, its own columns partialled out.
+class _Lyapunov:
+    """Solves ``CK + KC = Z`` for symmetric C, given (B, n, n) symmetric positive definite K."""
 
-    Returns:
-        gram (B, n, n, n) ``[b, i]`` = robot i's Gram matrix of the position columns, rhs
-        (B, n, n) ``[b, i, j]`` = <position j, target i>, target_sq (B, n) and the number of
-        columns partialled out of each equation (intercepts and own velocity).
-    """
+    def __init__(self, gram: torch.Tensor) -> None:
+        lam, self.u = torch.linalg.eigh(gram)
+        self.w = 1.0 / (lam.unsqueeze(-1) + lam.unsqueeze(-2))  # (B, n, n) 1/(λ_a + λ_b)
+
+    def solve(self, z: torch.Tensor) -> torch.Tensor:
+        """(B, ..., n, n) right-hand sides -> solutions, same shape."""
+        u = self.u.view(self.u.shape[0], *([1] * (z.dim() - 3)), *self.u.shape[1:])
+        w = self.w.view(u.shape)
+        return u @ ((u.transpose(-1, -2) @ z @ u) * w) @ u.transpose(-1, -2)
+
+    def inverse_diagonal(self) -> torch.Tensor:
+        """(B, n, n) the diagonal of the inverse operator in the unique-coefficient coordinates:
+        ``Σ_ab W_ab (U_ia² U_jb² + U_ia U_ja U_ib U_jb)`` for pair (i, j)."""
+        u, w = self.u, self.w
+        sq = u * u
+        first = sq @ w @ sq.transpose(1, 2)
+        prod = u.unsqueeze(2) * u.unsqueeze(1)  # (B, i, j, a) = U_ia U_ja
+        second = ((prod @ w.unsqueeze(1)) * prod).sum(-1)
+        return first + second
+
+
+def _systems(
+    x: torch.Tensor, first_order: bool
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None, int]:
+    """Centred normal-equation pieces: K (B, n, n), H (B, n, n) with H_ij = <target_i, x_j>
+    (own velocity partialled out), the targets' residual squares (B, n), ũ (B, n, n) or None,
+    and the columns each equation loses to the intercepts and the own velocity."""
     if first_order:
         if x.shape[2] < 3:
             raise ValueError(f"a motion window needs d >= 3 frames, got d = {x.shape[2]}")
@@ -65,19 +79,17 @@ def _row_systems(
         pos, own, target = finite_differences(x)
     s = pos.shape[-1]
     p, y = _centre_axes(pos), _centre_axes(target)
-    gram = (p @ p.transpose(1, 2)).unsqueeze(1).expand(-1, p.shape[1], -1, -1)
+    gram = p @ p.transpose(1, 2)
     rhs = y @ p.transpose(1, 2)
     target_sq = y.pow(2).sum(-1)
     if own is None:
-        return gram, rhs, target_sq, s
-    v = _centre_axes(own)  # robot i's own velocity, one column of robot i's equation only
+        return gram, rhs, target_sq, None, s
+    v = _centre_axes(own)
     vv = v.pow(2).sum(-1).clamp_min(torch.finfo(x.dtype).tiny)  # (B, n)
-    pv = v @ p.transpose(1, 2)  # (B, i, j) = <v_i, p_j>
     vy = (v * y).sum(-1)
-    gram = gram - pv.unsqueeze(3) * pv.unsqueeze(2) / vv[..., None, None]
-    rhs = rhs - pv * (vy / vv).unsqueeze(-1)
-    target_sq = target_sq - vy * vy / vv
-    return gram, rhs, target_sq, s + 1
+    u_tilde = (v @ p.transpose(1, 2)) / vv.sqrt().unsqueeze(-1)  # row i: <v_i, x_j> / |v_i|
+    rhs = rhs - u_tilde * (vy / vv.sqrt()).unsqueeze(-1)
+    return gram, rhs, target_sq - vy * vy / vv, u_tilde, s + 1
 
 
 def reciprocal_regression(
@@ -87,31 +99,57 @@ def reciprocal_regression(
 
     Args:
         x: (B, n, d, s) positions (any units, any frame spacing), d >= 3; float64 advised.
-        ridge: relative Tikhonov weight on the normalised joint Gram matrix (numerical only by
-            default: the estimate is unbiased and a larger ridge only blurs slow windows).
+        ridge: Tikhonov weight relative to the mean diagonal of the positions' Gram matrix
+            (numerical only by default: the estimate is unbiased, and a larger ridge only
+            blurs slow windows).
         first_order: regress the next step ``x(t+1) − x(t)`` on the positions instead of the
             acceleration (the first-order consensus law; no velocity column).
 
     Returns:
         A :class:`identifier.motion.Regression` whose ``coef`` and ``tstat`` are symmetric
         (B, n, n) (diagonal: each robot's own-position coefficient), in (target units) per
-        (position unit); t-statistics unit-free and frame-spacing-free.
+        (position unit); t-statistics unit-free and frame-spacing-free; ``r2`` of the centred
+        targets.
     """
-    gram, rhs, target_sq, own_cols = _row_systems(x, first_order)
+    if x.dim() != 4 or x.shape[1] < 2:
+        raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
+    if not ridge >= 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    gram, rhs, target_sq, u_tilde, own_cols = _systems(x, first_order)
     bsz, n = rhs.shape[:2]
-    idx, flat = _pair_index(n, x.device)
-    q = n * (n + 1) // 2
-    joint = gram.new_zeros(bsz, q * q).index_add_(1, flat, gram.reshape(bsz, -1))
-    joint_rhs = rhs.new_zeros(bsz, q).index_add_(1, idx.reshape(-1), rhs.reshape(bsz, -1))
-    samples = n * (x.shape[2] - (1 if first_order else 2)) * x.shape[3]
-    dof_samples = samples - n * own_cols  # the partialled-out columns cost degrees of freedom
-    sol, tstat, _ = solve_normal_equations(
-        joint.view(bsz, q, q), joint_rhs, target_sq.sum(-1), dof_samples, ridge
-    )
-    coef = sol[:, idx]  # (B, n, n)
+    eye = torch.eye(n, dtype=x.dtype, device=x.device)
+    scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1)
+    scale = torch.where(scale > 1e-200, scale, torch.ones_like(scale))  # nothing moves: all 0
+    lyap = _Lyapunov(gram + max(ridge, 1e-14) * scale.view(-1, 1, 1) * eye)
+    coef = lyap.solve(rhs + rhs.transpose(1, 2))
+    var = lyap.inverse_diagonal()
+    if u_tilde is not None:  # Woodbury: the rank-one terms of the n equations
+        # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
+        e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
+        a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
+        cap = torch.einsum("bkj,bikj->bki", u_tilde, a)  # (B, k, i) = w_kᵀ a_i
+        # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
+        # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
+        lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
+        inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
+        g = (u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
+        coef = coef + ((inv_cap @ g).unsqueeze(-1) * a).sum(1)
+        flat = a.reshape(bsz, n, n * n)
+        var = var + ((inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
+    coef = 0.5 * (coef + coef.transpose(1, 2))  # symmetric to the last bit, not to rounding
+    var = 0.5 * (var + var.transpose(1, 2))
     fit = (coef * rhs).sum(-1)
-    quad = (coef.unsqueeze(2) @ gram @ coef.unsqueeze(3)).view(bsz, n)
+    quad = ((coef @ gram) * coef).sum(-1)
+    if u_tilde is not None:
+        quad = quad - (coef * u_tilde).sum(-1).pow(2)
     rss = (target_sq - 2.0 * fit + quad).clamp_min(0.0)
-    steps = samples // n
-    r2 = (1.0 - rss / target_sq.clamp_min(torch.finfo(x.dtype).tiny)).clamp(0.0, 1.0)
-    return Regression(coef, tstat[:, idx], (rss / steps).sqrt(), r2)
+    frames = x.shape[2] - (1 if first_order else 2)
+    dof = max(n * (frames * x.shape[3] - own_cols) - n * (n + 1) // 2, 1)
+    tiny = torch.finfo(x.dtype).tiny
+    # floored at 1e-12 of the targets' mean square: a noise-free window (rounding residuals
+    # only) keeps finite, ordered t-statistics instead of coef / 0
+    floor = 1e-12 * target_sq.sum(-1) / (n * frames * x.shape[3]) + tiny
+    sigma2 = torch.maximum(rss.sum(-1) / dof, floor)
+    tstat = coef / (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
+    r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)
+    return Regression(coef, tstat, (rss / (frames * x.shape[3])).sqrt(), r2)

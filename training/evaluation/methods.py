@@ -58,6 +58,8 @@ def default_params(protocol: str) -> dict[str, dict[str, Any]]:
         "var1_least_squares": {"ridge": 1e-3},
         "acceleration_regression": {"ridge": 1e-6, "signed": True},
         "acceleration_regression_first_order": {"ridge": 1e-6, "signed": True},
+        "reciprocal_regression": {"ridge": 1e-10, "signed": True},
+        "reciprocal_regression_first_order": {"ridge": 1e-10, "signed": True},
         "spectral_precision_thresholded": {"threshold": 0.5},
     }
 
@@ -93,6 +95,12 @@ def baseline_methods(
         "acceleration_regression": lambda x: baselines.acceleration_regression(x, **acc),
         "acceleration_regression_first_order": lambda x: baselines.acceleration_regression(
             x, **acc1, first_order=True
+        ),
+        "reciprocal_regression": lambda x: baselines.reciprocal_regression(
+            x.double(), **prm["reciprocal_regression"]
+        ),
+        "reciprocal_regression_first_order": lambda x: baselines.reciprocal_regression(
+            x.double(), **prm["reciprocal_regression_first_order"], first_order=True
         ),
         "spectral_precision": baselines.spectral_precision,
         "spectral_precision_thresholded": lambda x: baselines.spectral_precision(
