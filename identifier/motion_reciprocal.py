@@ -92,6 +92,27 @@ def _systems(
     return gram, rhs, target_sq - vy * vy / vv, u_tilde, s + 1
 
 
+def _woodbury(
+    lyap: _Lyapunov, u_tilde: torch.Tensor, coef: torch.Tensor, var: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Add the n rank-one terms ``−w_i w_iᵀ`` (robot i's own velocity) to the Lyapunov
+    solution ``coef`` (B, n, n) and its inverse diagonal ``var`` (B, n, n), by Woodbury."""
+    bsz, n = coef.shape[:2]
+    eye = torch.eye(n, dtype=coef.dtype, device=coef.device)
+    # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
+    e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
+    a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
+    cap = torch.einsum("bkj,bikj->bki", u_tilde, a)  # (B, k, i) = w_kᵀ a_i
+    # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
+    # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
+    lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
+    inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
+    g = (u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
+    coef = coef + ((inv_cap @ g).unsqueeze(-1) * a).sum(1)
+    flat = a.reshape(bsz, n, n * n)
+    return coef, var + ((inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
+
+
 def reciprocal_regression(
     x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False
 ) -> Regression:
@@ -116,26 +137,15 @@ def reciprocal_regression(
     if not ridge >= 0:
         raise ValueError(f"ridge must be >= 0, got {ridge}")
     gram, rhs, target_sq, u_tilde, own_cols = _systems(x, first_order)
-    bsz, n = rhs.shape[:2]
+    n = rhs.shape[1]
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1)
     scale = torch.where(scale > 1e-200, scale, torch.ones_like(scale))  # nothing moves: all 0
     lyap = _Lyapunov(gram + max(ridge, 1e-14) * scale.view(-1, 1, 1) * eye)
     coef = lyap.solve(rhs + rhs.transpose(1, 2))
     var = lyap.inverse_diagonal()
-    if u_tilde is not None:  # Woodbury: the rank-one terms of the n equations
-        # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
-        e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
-        a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
-        cap = torch.einsum("bkj,bikj->bki", u_tilde, a)  # (B, k, i) = w_kᵀ a_i
-        # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
-        # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
-        lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
-        inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
-        g = (u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
-        coef = coef + ((inv_cap @ g).unsqueeze(-1) * a).sum(1)
-        flat = a.reshape(bsz, n, n * n)
-        var = var + ((inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
+    if u_tilde is not None:
+        coef, var = _woodbury(lyap, u_tilde, coef, var)
     coef = 0.5 * (coef + coef.transpose(1, 2))  # symmetric to the last bit, not to rounding
     var = 0.5 * (var + var.transpose(1, 2))
     fit = (coef * rhs).sum(-1)
