@@ -87,8 +87,8 @@ def methods(checkpoints: list[str]) -> dict[str, Callable[[torch.Tensor], torch.
         model = GraphIdentifier.from_checkpoint(path).eval()
 
         def run(x: torch.Tensor, model: GraphIdentifier = model) -> torch.Tensor:
-            with torch.no_grad():
-                return model(x.to(next(model.parameters()).dtype)).double()
+            with torch.no_grad():  # float64 in: the model casts, and keeps it for its statistics
+                return model(x).double()
 
         out[Path(path).stem] = run
     out["acceleration_regression"] = baselines.acceleration_regression
@@ -96,6 +96,10 @@ def methods(checkpoints: list[str]) -> dict[str, Callable[[torch.Tensor], torch.
         x, signed=False
     )
     out["acceleration_regression_first_order"] = lambda x: baselines.acceleration_regression(
+        x, first_order=True
+    )
+    out["reciprocal_regression"] = baselines.reciprocal_regression
+    out["reciprocal_regression_first_order"] = lambda x: baselines.reciprocal_regression(
         x, first_order=True
     )
     out["spectral_precision"] = baselines.spectral_precision

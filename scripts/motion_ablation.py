@@ -43,7 +43,12 @@ from unseen_laws import SIMULATORS  # noqa: E402
 
 VARIANTS: dict[str, dict[str, object]] = {
     "model": {},
-    "− global regressions (and the prior)": {"use_global": False, "prior_weight": 0.0},
+    "− global regressions (and the prior)": {
+        "use_global": False,
+        "prior_weight": 0.0,
+        "reciprocal": False,
+    },
+    "− reciprocal regressions (prior from the per-robot ones)": {"reciprocal": False},
     "− fixed prior (learned combination only)": {"prior_weight": 0.0},
     "− local regression": {"use_local": False, "basis": 0},
     "− spectral precision": {"use_precision": False},
@@ -97,7 +102,9 @@ def model_fn(model: GraphIdentifier, logits: bool = False) -> Score:
 
     def run(x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            parts = [model.identify(x[k : k + 4].float()) for k in range(0, x.shape[0], 4)]
+            # the caller's float64 positions: the model casts them itself and keeps them
+            # for its fixed statistics
+            parts = [model.identify(x[k : k + 4]) for k in range(0, x.shape[0], 4)]
         return torch.cat([p.logits if logits else p.adj for p in parts]).double()  # type: ignore[misc]
 
     return run
@@ -116,6 +123,7 @@ def main() -> None:
     blocks = mini_protocol(seed=1_000 + args.seed)
     scorers: dict[str, Score] = {
         "acceleration_regression (alone)": baselines.acceleration_regression,
+        "reciprocal_regression (alone)": lambda x: baselines.reciprocal_regression(x.double()),
         "spectral_precision (alone)": baselines.spectral_precision,
         "neg_mean_distance (alone)": baselines.neg_mean_distance,
     }
