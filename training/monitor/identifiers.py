@@ -103,7 +103,8 @@ def learned_identifier(checkpoint: str | Path, output: str = "probability") -> I
 
     def identify(states: F64) -> F64:
         with torch.no_grad():
-            x = torch.as_tensor(np.asarray(states)[..., :s], dtype=torch.float32)[None]
+            # float64 in: the model casts to its dtype and keeps these for its fixed statistics
+            x = torch.as_tensor(np.asarray(states)[..., :s], dtype=torch.float64)[None]
             if output == "weights":
                 return model(x)[0].double().numpy()
             logits = model.identify(x).logits
