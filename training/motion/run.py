@@ -66,7 +66,8 @@ def warm_start(model: GraphIdentifier, mixture: WindowMixture, batches: int, siz
     feats, labels, offsets = [], [], []
     for _ in range(batches):
         _, states, target = mixture.sample(size)
-        f = encoder.features(torch.from_numpy(states).float())
+        raw = torch.from_numpy(states)  # float64: the fixed statistics see it as evaluation does
+        f = encoder.features(raw.float(), exact=raw)
         n = f.shape[1]
         i, j = torch.triu_indices(n, n, 1)
         feats.append(f[:, i, j].reshape(-1, f.shape[-1]))
@@ -103,7 +104,9 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
             for group in optimizer.param_groups:
                 group["lr"] = cfg.lr_at(step)
             source, states, target = mixture.sample(cfg.batch_size)
-            x, y = torch.from_numpy(states).float(), torch.from_numpy(target).float()
+            # float64 positions: the model casts them for its learned parts and keeps them for
+            # its fixed statistics, exactly as at evaluation
+            x, y = torch.from_numpy(states), torch.from_numpy(target).float()
             edges = (y > 0).sum(dim=(1, 2)) / 2
             out = train_step(
                 model, optimizer, x, y, grad_clip=cfg.grad_clip,
