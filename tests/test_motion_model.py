@@ -9,7 +9,10 @@ import torch
 
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import save_checkpoint
+from identifier.motion import standardize_positions
 from identifier.motion_config import MotionConfig
+from identifier.motion_encoder import pair_feature_count
+from identifier.motion_reciprocal import reciprocal_regression
 
 
 def _model(**motion: object) -> GraphIdentifier:
@@ -128,6 +131,12 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ({"basis": -1}, "motion.basis must be an int >= 0, got -1"),
         ({"local_ridge": 0.0}, "motion.local_ridge must be a finite float > 0, got 0.0"),
         ({"use_global": 1}, "motion.use_global must be a bool, got 1"),
+        ({"global_ridge": 0.0}, "motion.global_ridge must be a finite float > 0, got 0.0"),
+        ({"reciprocal": "yes"}, "motion.reciprocal must be a bool, got 'yes'"),
+        (
+            {"use_global": False, "prior_weight": 0.0, "reciprocal": True},
+            "motion.reciprocal = True needs use_global = True",
+        ),
         ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
         ({"use_global": False}, "motion.prior_weight = 1.0 does nothing with use_global = False"),
         (
@@ -140,3 +149,17 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
 def test_motion_config_validates(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=re.escape(message)):
         MotionConfig(**kwargs)
+
+
+def test_prior_is_the_reciprocal_regressions_evidence() -> None:
+    """The motion preset's fixed prior is slog(t) of the reciprocal acceleration regression,
+    computed in float64 from the caller's positions even when the model runs in float32."""
+    model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
+    assert model.config.encoder.motion.reciprocal
+    x = _windows(2, 7, 60)
+    enc = model.encoder
+    feats = enc.features(x.float(), exact=x)
+    t = reciprocal_regression(standardize_positions(x), ridge=1e-10).tstat
+    want = (torch.sign(t) * torch.log1p(t.abs())).float() * (1 - torch.eye(7))
+    assert torch.allclose(enc.prior(feats), want, rtol=1e-5, atol=1e-5)
+    assert feats.shape[-1] == pair_feature_count(model.config.encoder.motion)
