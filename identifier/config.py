@@ -153,7 +153,8 @@ class IdentifierConfig:
         Algorithm 1 and the pairwise calibration φ(w, Y)."""
         return cls(
             encoder=EncoderConfig(
-                kind="motion", motion=MotionConfig(reciprocal=True, global_ridge=1e-10)
+                kind="motion",
+                motion=MotionConfig(reciprocal=True, global_ridge=1e-10, correction_bound=4.0),
             ),
             features=FeaturesConfig(distance_power=None),
             solver=SolverConfig(iterations=300, grad_iterations=20),

@@ -56,6 +56,10 @@ class MotionConfig:
     reciprocal acceleration regression; needs ``use_global``. False: the first checkpoints."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
+    correction_bound: float = 0.0
+    """c > 0: the pair network's output enters the logit as ``c·tanh(net / c)``, a correction of
+    at most ±c to the fixed prior, so strong fixed evidence (a noise-free window's regression)
+    cannot be overturned by the network extrapolating; 0: unbounded (the first checkpoints)."""
 
     def __post_init__(self) -> None:
         """Validate every field (ValueError naming the field and the value)."""
@@ -65,6 +69,10 @@ class MotionConfig:
         _check_int("local_samples", self.local_samples, 3)
         _check_int("hidden", self.hidden, 1)
         _check_int("node_rounds", self.node_rounds, 0)
+        bound = self.correction_bound
+        ok = isinstance(bound, int | float) and not isinstance(bound, bool)
+        if not ok or not math.isfinite(float(bound)) or bound < 0:
+            raise ValueError(f"motion.correction_bound must be a finite float >= 0, got {bound!r}")
         for name in ("local_ridge", "global_ridge"):
             ridge = getattr(self, name)
             ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)

@@ -225,7 +225,11 @@ class MotionEncoder(nn.Module):
         n = states.shape[1]
         off = offdiag_mask(n, dtype=states.dtype, device=states.device)
         feats = self.features(states, exact)
-        logits = (self.pairs(feats) + self.prior(feats)) * off
+        net = self.pairs(feats)
+        bound = self.cfg.correction_bound
+        if bound > 0:  # a bounded correction: the fixed prior's strong evidence stands
+            net = bound * torch.tanh(net / bound)
+        logits = (net + self.prior(feats)) * off
         dist = torch.exp(-logits.clamp(-30.0, 30.0)) * off
         z = torch.log(dist.sum((1, 2)) / (n * (n - 1))).unsqueeze(-1)
         b = self.head_scale
