@@ -284,9 +284,9 @@ class SwarmEnv(GroundTruth, ParallelEnv[str, F32, F32], EzPickle):
 
     def _build_geometry(self, *, redraw: bool) -> Geometry:
         """Apply this step's faults to the nominal edges (``redraw``: draw the random drops)."""
-        assert self._nominal is not None
-        edges = self._faults.degrade(self._nominal, self._cycles, self._config.link_drop_prob,
-                                     self.np_random, redraw=redraw)  # fmt: skip
+        edges = self._faults.degrade(self._nominal_edges(), self._cycles,
+                                     self._config.link_drop_prob, self.np_random,
+                                     redraw=redraw)  # fmt: skip
         return Geometry(*self._pos_vel, *edges)
 
     def _observations_rewards(self, geom: Geometry) -> tuple[dict[str, F32], F64]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -12,10 +13,12 @@ from gymnasium.utils import EzPickle
 from numpy.typing import NDArray
 from typing_extensions import override
 
-from envs import kernels, kernels_observations
+from envs import kernels, kernels_cells, kernels_grid, kernels_observations
 from envs.base import Edges, Geometry, SwarmEnv
 from envs.config import FlockingConfig, make_config
-from envs.neighbors import Pairs, radius_pairs, spawn_separated
+from envs.controllers import flocking_params
+from envs.geometry import Graph, LazyGeometry
+from envs.neighbors import Pairs, cell_side, spawn_separated
 from envs.scaling import NormalizedIO
 
 __all__ = ["EPISODE_OPTIONS", "FlockingEnv"]
@@ -98,7 +101,8 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         # (a hint only; the observations do not depend on it).
         self._seeds = np.full((n_robots, config.n_neighbors), -1, dtype=np.intp)
         self._step_config: FlockingConfig | None = None
-        self._step_params = np.zeros(5)  # (r², ε, 1 / ‖r‖_σ, h, d) of _step_config
+        self._step_params = np.zeros(6)  # (r², ε, 1 / ‖r‖_σ, h, d, cell) of _step_config
+        self._law = np.zeros(8)  # the scripted law's gains (flocking_params) of _step_config
 
     @property
     @override
@@ -131,39 +135,28 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
 
     @override
     def _edges(self, pos: NDArray[np.float64]) -> Edges:
-        cfg = self._config
-        eps, r = cfg.epsilon, cfg.comm_radius
-        # σ-norms from the squared lengths (shared with the controller) and bump weights.
-        inv_r_sigma = eps / (math.sqrt(1.0 + eps * r * r) - 1.0)
-        if not self._grid:  # one compiled pass over all pairs: search, σ-norms and weights
-            x, y = pos[:, 0].copy(), pos[:, 1].copy()
-            idx, geo = kernels.flocking_graph(x, y, r * r, eps, inv_r_sigma, cfg.h)
-            idx.flags.writeable = geo.flags.writeable = False
-            i, j, key = idx
-            dx, dy, d2, dist, sdist, w = geo
-            return Pairs(i, j, key, dx, dy, d2, dist), w, sdist
-        pairs = radius_pairs(pos, r, grid=True)
-        sdist, w = kernels.flocking_weights(pairs.d2, eps, inv_r_sigma, cfg.h)
-        keep = w > 0  # the graph's support (a roll-off weight can round to 0 just inside r)
-        if not keep.all():
-            pairs, w, sdist = pairs.select(keep), w[keep], sdist[keep]
-        return pairs, w, sdist
+        return _graph(pos, self._config, grid=self._grid)[:3]
 
     @override
     def _advance(
         self, state: NDArray[np.float64]
     ) -> tuple[dict[str, NDArray[np.float32]], NDArray[np.float64]]:
         cfg = self._config
-        if self._grid or cfg.link_drop_prob > 0 or self._faults.down_keys(self._cycles).size:
+        if cfg.link_drop_prob > 0 or self._faults.down_keys(self._cycles).size:
             return super()._advance(state)  # faults act between the graph and the observations
-        # Fault-free all-pairs step: graph, observations and rewards in one compiled call (the
-        # same bits as _update + _observations_rewards).
         if cfg is not self._step_config:  # this episode's kernel parameters, computed once
             eps, r = cfg.epsilon, cfg.comm_radius
             inv_r_sigma = eps / (math.sqrt(1.0 + eps * r * r) - 1.0)
-            self._step_params = np.array((r * r, eps, inv_r_sigma, cfg.h, cfg.desired_distance))
+            self._step_params = np.array(
+                (r * r, eps, inv_r_sigma, cfg.h, cfg.desired_distance, cell_side(r))
+            )
+            self._law = flocking_params(cfg)
             self._step_config = cfg
             self._seeds = np.full((self.n_robots, cfg.n_neighbors), -1, dtype=np.intp)
+        if self._grid:
+            return self._advance_cells(state)
+        # Fault-free all-pairs step: graph, observations and rewards in one compiled call (the
+        # same bits as _update + _observations_rewards).
         idx, geo, pos, vel, obs, rew = kernels_observations.flocking_step(
             state,
             self._state,
@@ -182,12 +175,41 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         self._pos_vel = (pos, vel)
         self._faults.forget_drops()
         self._geom = Geometry(pos, vel, pairs, w, sdist, packed=(idx, geo))
+        return self._obs_dict(obs), rew
+
+    def _advance_cells(
+        self, state: NDArray[np.float64]
+    ) -> tuple[dict[str, NDArray[np.float32]], NDArray[np.float64]]:
+        """Fault-free cell-list step: observations, rewards and the scripted policy's actions
+        in one compiled call (the same bits as the edge-list kernels); the graph is built
+        only when something reads it (the ground truth, a custom policy)."""
+        cfg = self._config
+        pos, vel, obs, rew, act = kernels_cells.flocking_cell_step(
+            state,
+            self._state,
+            self._step_params,
+            self._law,
+            cfg.max_accel,
+            cfg.n_neighbors,
+            self._obs_low,
+            self._obs_high,
+        )
+        for arr in (pos, vel, act):
+            arr.setflags(write=False)
+        graph = functools.cache(functools.partial(_graph, pos, cfg, grid=True))
+        self._nominal = lambda: graph()[:3]
+        self._pos_vel = (pos, vel)
+        self._faults.forget_drops()
+        self._geom = LazyGeometry(pos, vel, graph, scripted=act)
+        return self._obs_dict(obs), rew
+
+    def _obs_dict(self, obs: NDArray[np.float32]) -> dict[str, NDArray[np.float32]]:
         agents = self.agents
         if agents == self.possible_agents:  # always, unless the caller edited env.agents
             out: dict[str, NDArray[np.float32]] = self._keys.copy()
             out.update(zip(agents, obs, strict=True))
-            return out, rew
-        return dict(zip(agents, obs, strict=False)), rew
+            return out
+        return dict(zip(agents, obs, strict=False))
 
     @property
     def _grid(self) -> bool:
@@ -223,3 +245,22 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         return kernels_observations.flocking_rewards(
             geom.vel, e.i, e.j, e.dist, geom.edge_weight, d
         )
+
+
+def _graph(pos: NDArray[np.float64], cfg: FlockingConfig, *, grid: bool) -> Graph:
+    """The nominal graph at (n, 2) ``pos``: canonical pairs, weights, σ-norms and the packed
+    (3, E) / (6, E) rows, in one compiled pass (all pairs, or the cell list: the same bits)."""
+    eps, r = cfg.epsilon, cfg.comm_radius
+    # σ-norms from the squared lengths (shared with the controller) and bump weights.
+    inv_r_sigma = eps / (math.sqrt(1.0 + eps * r * r) - 1.0)
+    x, y = pos[:, 0].copy(), pos[:, 1].copy()
+    if grid:
+        idx, geo = kernels_grid.flocking_grid_graph(
+            x, y, r * r, eps, inv_r_sigma, cfg.h, cell_side(r)
+        )
+    else:
+        idx, geo = kernels.flocking_graph(x, y, r * r, eps, inv_r_sigma, cfg.h)
+    idx.flags.writeable = geo.flags.writeable = False
+    i, j, key = idx
+    dx, dy, d2, dist, sdist, w = geo
+    return Pairs(i, j, key, dx, dy, d2, dist), w, sdist, (idx, geo)

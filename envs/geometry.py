@@ -6,9 +6,10 @@ dense (n, n) views are built from it on first use only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 from envs.graphs import distances
 from envs.neighbors import Pairs
 
-__all__ = ["Geometry", "edges_to_dense", "pos_diff"]
+__all__ = ["Geometry", "LazyGeometry", "edges_to_dense", "pos_diff"]
 
 F64 = NDArray[np.float64]
 IdxArray = NDArray[np.intp]
@@ -58,6 +59,9 @@ class Geometry:
             sdist, w)`` the edge arrays are views of, when one compiled pass built them (the
             fused fault-free flocking step); None otherwise. A consumer may read them in one
             call instead of the separate arrays (the flocking policy does).
+        scripted: (n, 2) float32 actions of the scripted policy (m/s², clipped) on this
+            geometry, when the step computed them with the observations (the fused cell-list
+            flocking step); None otherwise.
     """
 
     pos: F64
@@ -66,6 +70,7 @@ class Geometry:
     edge_weight: F64
     edge_sdist: F64 | None = None
     packed: tuple[IdxArray, F64] | None = None
+    scripted: NDArray[np.float32] | None = None
 
     @property
     def n(self) -> int:
@@ -113,3 +118,46 @@ class Geometry:
         weights = np.concatenate((a, -a, b, -b) if antisymmetric else (a, a, b, b))
         out = np.bincount(self._sum_index, weights, 2 * n).astype(np.float64, copy=False)
         return out[:n], out[n:]
+
+
+Graph = tuple[Pairs, F64, "F64 | None", "tuple[IdxArray, F64] | None"]
+"""``(edges, edge_weight, edge_sdist, packed)`` of a :class:`Geometry`."""
+
+
+class LazyGeometry(Geometry):
+    """A :class:`Geometry` whose graph (``edges``, ``edge_weight``, ``edge_sdist``, ``packed``)
+    is built on first use, by ``build()``: a large-team step that never needs the edge list
+    does not write it.
+
+    Args:
+        pos: (n, 2) positions, m.
+        vel: (n, 2) velocities, m/s.
+        build: Returns the graph; called once, on first access.
+        scripted: As :attr:`Geometry.scripted`.
+    """
+
+    def __init__(
+        self, pos: F64, vel: F64, build: Callable[[], Graph], scripted: Any = None
+    ) -> None:
+        for name, value in (("pos", pos), ("vel", vel), ("scripted", scripted), ("_build", build)):
+            object.__setattr__(self, name, value)  # a frozen dataclass: no plain assignment
+
+    @cached_property
+    def _graph(self) -> Graph:
+        return self._build()  # type: ignore[attr-defined]
+
+    @property  # type: ignore[override]
+    def edges(self) -> Pairs:
+        return self._graph[0]
+
+    @property  # type: ignore[override]
+    def edge_weight(self) -> F64:
+        return self._graph[1]
+
+    @property  # type: ignore[override]
+    def edge_sdist(self) -> F64 | None:
+        return self._graph[2]
+
+    @property  # type: ignore[override]
+    def packed(self) -> tuple[IdxArray, F64] | None:
+        return self._graph[3]

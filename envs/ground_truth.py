@@ -35,6 +35,14 @@ class GroundTruth:
     def _build_geometry(self, *, redraw: bool) -> Geometry:
         raise NotImplementedError
 
+    def _nominal_edges(self) -> Any:
+        """This step's nominal edges ``(pairs, weights, σ-norms or None)``; a step may leave a
+        builder in ``_nominal`` instead (the fused cell-list step), called here on first use."""
+        assert self._nominal is not None
+        if callable(self._nominal):
+            self._nominal = self._nominal()
+        return self._nominal
+
     @property
     def config(self) -> SwarmConfig:
         """The frozen config of the current episode (constructor config + reset options)."""
@@ -68,8 +76,7 @@ class GroundTruth:
     def nominal_adjacency(self) -> F64:
         """(n, n) float64 graph of this step without communication faults (a fresh array)."""
         self.geometry  # noqa: B018 - raises before reset
-        assert self._nominal is not None
-        pairs, w, _ = self._nominal
+        pairs, w, _ = self._nominal_edges()
         return edges_to_dense(self.n_robots, pairs.i, pairs.j, w)
 
     def schedule_outage(self, i: int, j: int, start_step: int, end_step: int) -> None:

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from envs.kernels import F32, F64, IdxArray, _jit
+from envs.kernels import F32, F64, IdxArray, _inline, _jit
 
 __all__ = [
     "clip_to_f32",
@@ -22,6 +22,7 @@ __all__ = [
     "flocking_actions",
     "flocking_step_actions",
     "forces_from_f32",
+    "law_coef",
     "widen_finite_clip",
 ]
 
@@ -83,6 +84,20 @@ def flocking_accel(
     if cur >= 0:
         acc[cur, 0], acc[cur, 1] = ax, ay
     return acc
+
+
+@_inline
+def law_coef(
+    s: float, w: float, eps: float, d_sigma: float, a: float, b: float, shift: float
+) -> float:
+    """One edge's ``a_ij φ_α(‖q_ij‖_σ) / (1 + ε ‖q_ij‖_σ)`` of σ-norm ``s`` and weight ``w``: the
+    expressions of :func:`flocking_accel` (same bits), for a kernel that walks its own edges."""
+    if a == b:
+        z = s - d_sigma
+        return w * (a * z / math.sqrt(1.0 + z * z)) / (1.0 + eps * s)
+    zc = s - d_sigma + shift
+    phi = 0.5 * ((a + b) * zc / math.sqrt(1.0 + zc * zc) + (a - b))
+    return w * phi / (1.0 + eps * s)
 
 
 @_jit

@@ -19,6 +19,7 @@ from envs.config import JAMMING_COVERAGE, spawn_coverage
 
 __all__ = [
     "Pairs",
+    "cell_side",
     "edge_distances",
     "lex_order",
     "nearest_from_edges",
@@ -66,10 +67,15 @@ def _dense_pairs(pos: F64, radius: float) -> Pairs:
     return Pairs(*idx, *geo)
 
 
+def cell_side(radius: float) -> float:
+    """Side (m) of the cell list's cells for a search of radius ``radius``: a hair larger."""
+    return radius * _LOOSE
+
+
 def _grid_pairs(pos: F64, radius: float) -> Pairs:
     """Cell list of cell size ≈ ``radius`` in one compiled call (:mod:`envs.kernels_grid`)."""
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
-    idx, geo = kernels_grid.grid_pairs(x, y, radius * radius, radius * _LOOSE)
+    idx, geo = kernels_grid.grid_pairs(x, y, radius * radius, cell_side(radius))
     return Pairs(*idx, *geo)
 
 

@@ -55,6 +55,8 @@ class FlockingPolicy:
         # The law and the clip in one compiled call: the same float32 rows as
         # base.actions_from_array(flocking_control_edges(base.geometry, cfg)).
         geom = base.geometry
+        if geom.scripted is not None:  # the fused cell-list step computed them: the same rows
+            return base.pack_actions(geom.scripted.copy())
         if geom.packed is not None:  # the fused step's packed edge arrays: fewer arguments
             arr = kernels_actions.flocking_step_actions(
                 geom.pos, geom.vel, *geom.packed, self._params, cfg.max_accel

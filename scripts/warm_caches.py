@@ -28,7 +28,9 @@ import numpy as np
 def drive() -> None:
     """A few steps of every env configuration that calls a compiled kernel."""
     import envs
+    from envs.neighbors import radius_pairs
 
+    radius_pairs(np.array([[0.0, 0.0], [0.5, 0.0]]), 1.0, grid=True)  # spawns of n > 300
     drops = {"link_drop_prob": 0.2}
     cases = [
         (envs.FlockingEnv, envs.FlockingPolicy(), {}, {}),
