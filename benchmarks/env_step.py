@@ -8,6 +8,9 @@ nothing else. Both are timed in the same process, interleaved, median over episo
 Above 200 robots the spawn square grows with sqrt(n) (the density of n = 200 in the default 5 m
 square) and the arena with it, since 1000 non-overlapping robots do not fit in 5 m x 5 m.
 ``--clock cpu`` times process CPU time instead of wall time (steadier on a shared machine).
+From ``physics_hash_threshold`` robots (5000) pymunk indexes contacts with a spatial hash, in the
+env and in the floor alike; the last column is the floor with pymunk's bounding-box tree instead
+(the index used below the threshold, and by every size before the hash), for reference.
 
 Run: ``.venv/bin/python benchmarks/env_step.py`` (writes ``benchmarks/results/env_step.md``).
 """
@@ -15,6 +18,7 @@ Run: ``.venv/bin/python benchmarks/env_step.py`` (writes ``benchmarks/results/en
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import statistics
 import time
@@ -93,17 +97,22 @@ def main() -> None:
     global clock
     clock = CLOCKS[args.clock]
     lines = [
-        "| n robots | env step + policy (ms) | floor: pymunk + batched force (ms) | ratio |",
-        "| ---: | ---: | ---: | ---: |",
+        "| n robots | env step + policy (ms) | floor: pymunk + batched force (ms) | ratio"
+        " | floor with the tree index (ms) |",
+        "| ---: | ---: | ---: | ---: | ---: |",
     ]
     for n in args.sizes:
-        env_ms, floor_ms = [], []
+        env_ms, floor_ms, tree_ms = [], [], []
         for episode in range(args.episodes):
             ms, start, actions, cfg = time_env(n, seed=episode, steps=args.steps)
             env_ms.append(ms)
             floor_ms.append(time_floor(start, actions, cfg))
+            if n >= cfg.physics_hash_threshold:
+                tree = dataclasses.replace(cfg, physics_hash_threshold=n + 1)
+                tree_ms.append(time_floor(start, actions, tree))
         e, f = statistics.median(env_ms), statistics.median(floor_ms)
-        lines.append(f"| {n} | {e:.3f} | {f:.3f} | {e / f:.2f} |")
+        t = f"{statistics.median(tree_ms):.3f}" if tree_ms else "(the same)"
+        lines.append(f"| {n} | {e:.3f} | {f:.3f} | {e / f:.2f} | {t} |")
         print(lines[-1], flush=True)
     cfg = envs.FlockingConfig()
     sizes = " ".join(map(str, args.sizes))

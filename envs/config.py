@@ -64,6 +64,10 @@ class SwarmConfig:
     """pymunk contact-solver iterations per substep (pymunk default)."""
     collision_slop: float = 0.001
     """pymunk allowed overlap between shapes, in metres (pymunk's default 0.1 m is far too big)."""
+    physics_hash_threshold: int = 5000
+    """From this many robots pymunk finds contacts with a spatial hash (cells of 6 robot radii)
+    instead of its bounding-box tree: 0.55x the physics time at n = 10^4, 0.83x at 5000, even
+    at 3000, slower below. Same dynamics, not the same bits: the contact order differs."""
     link_drop_prob: float = 0.0
     """Probability, in [0, 1], that each communication link is down in a given env step (i.i.d.)."""
 
@@ -91,6 +95,14 @@ class SwarmConfig:
             "solver_iterations",
             self.solver_iterations,
             "an int >= 1",
+        )
+        _check(
+            isinstance(self.physics_hash_threshold, int)
+            and not isinstance(self.physics_hash_threshold, bool)
+            and self.physics_hash_threshold >= 0,
+            "physics_hash_threshold",
+            self.physics_hash_threshold,
+            "an int >= 0",
         )
         for name in ("elasticity", "damping", "link_drop_prob"):
             value = getattr(self, name)

@@ -1,9 +1,12 @@
 """pymunk world for the swarm envs: the only module that imports pymunk.
 
 A :class:`World` owns a fresh ``pymunk.Space`` (no gravity), one circular dynamic body of
-infinite moment per robot and four static wall segments on the arena border. Forces are written
-with one ``pymunk.batch.set_space_bodies(FORCE)`` call per substep and states are read with one
-``get_space_bodies`` call, rows mapped to robots through ``BODY_ID``.
+infinite moment per robot and four static wall segments on the arena border. From
+``physics_hash_threshold`` robots the space indexes shapes with a spatial hash of cell side
+``HASH_CELL_RADII`` robot radii instead of pymunk's bounding-box tree (faster for thousands of
+equal discs; deterministic too, but not the tree's bits: contacts are solved in another order).
+Forces are written with one ``pymunk.batch.set_space_bodies(FORCE)`` call per substep and states
+are read with one ``get_space_bodies`` call, rows mapped to robots through ``BODY_ID``.
 """
 
 from __future__ import annotations
@@ -15,7 +18,10 @@ from numpy.typing import NDArray
 
 from envs.config import SwarmConfig
 
-__all__ = ["World"]
+__all__ = ["HASH_CELL_RADII", "World"]
+
+HASH_CELL_RADII = 6.0
+"""Spatial-hash cell side in robot radii (3 diameters: measured best of 2-12 radii at n = 10^4)."""
 
 _FORCE = pmb.BodyFields.FORCE
 _READ_FIELDS = pmb.BodyFields.BODY_ID | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY
@@ -44,6 +50,8 @@ class World:
         space.damping = config.damping
         space.collision_slop = config.collision_slop
         space.iterations = config.solver_iterations
+        if self.n >= config.physics_hash_threshold:  # before any shape is added
+            space.use_spatial_hash(HASH_CELL_RADII * config.robot_radius, max(self.n, 1000))
         self._add_walls(space)
         self.bodies: list[pymunk.Body] = []
         vel = np.zeros_like(pos) if vel is None else vel
