@@ -16,7 +16,7 @@ truth, the observations and the policies all see the same degraded graph;
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 import gymnasium
@@ -118,7 +118,7 @@ class SwarmEnv(GroundTruth, ParallelEnv[str, F32, F32], EzPickle):
         self.np_random, self._np_random_seed = seeding.np_random(None)
         self._world: World | None = None
         self._geom: Geometry | None = None
-        self._nominal: Edges | None = None
+        self._nominal: Edges | Callable[[], Edges] | None = None  # a builder: lazy edges
         self._faults = LinkFaults(n_robots)
         self._pos_vel = (np.zeros((n_robots, 2)), np.zeros((n_robots, 2)))
         self._state = np.zeros((n_robots, 4))

@@ -197,7 +197,7 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
         for arr in (pos, vel, act):
             arr.setflags(write=False)
         graph = functools.cache(functools.partial(_graph, pos, cfg, grid=True))
-        self._nominal = lambda: graph()[:3]
+        self._nominal = lambda: graph()[:3]  # built on first use (GroundTruth._nominal_edges)
         self._pos_vel = (pos, vel)
         self._faults.forget_drops()
         self._geom = LazyGeometry(pos, vel, graph, scripted=act)

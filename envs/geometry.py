@@ -146,18 +146,18 @@ class LazyGeometry(Geometry):
     def _graph(self) -> Graph:
         return self._build()  # type: ignore[attr-defined]
 
-    @property  # type: ignore[override]
+    @property
     def edges(self) -> Pairs:
         return self._graph[0]
 
-    @property  # type: ignore[override]
+    @property
     def edge_weight(self) -> F64:
         return self._graph[1]
 
-    @property  # type: ignore[override]
+    @property
     def edge_sdist(self) -> F64 | None:
         return self._graph[2]
 
-    @property  # type: ignore[override]
+    @property
     def packed(self) -> tuple[IdxArray, F64] | None:
         return self._graph[3]

@@ -70,23 +70,13 @@ def _candidates(a: int, x: F64, y: F64, blocks: tuple[IdxArray, F64, F64, IdxArr
 def flocking_cell_step(
     state: F64, own: F64, params: F64, law: F64, bound: float, k: int, low: F32, high: F32
 ) -> tuple[F64, F64, F32, F64, F32]:
-    """One fault-free flocking env step after the physics, from the cell list.
-
-    Args:
-        state: (n, 4) physics state (x, y, vx, vy), copied into ``own`` (the env's state).
-        own: (n, 4) array the state is copied into; the slots read it.
-        params: (r², ε, 1 / ‖r‖_σ, h, d, cell): graph, reward and cell side (m, ≥ r).
-        law: (8,) gains of :func:`envs.controllers.flocking_params`.
-        bound: the action clip, m/s².
-        k: observation slots.
-        low, high: (4 + 5 k,) float32 observation bounds.
-
-    Returns:
-        (n, 2) positions and (n, 2) velocities (fresh copies), (n, 4 + 5 k) float32
-        observations, (n,) rewards and (n, 2) float32 scripted actions: those of
-        :func:`envs.kernels_observations.flocking_step` and
-        :func:`envs.kernels_actions.flocking_step_actions`, bit for bit.
-    """
+    """One fault-free flocking env step after the physics, from the cell list: (n, 2)
+    positions and velocities (fresh copies), (n, 4 + 5 k) float32 observations clipped to
+    ``[low, high]``, (n,) rewards and (n, 2) float32 scripted actions clipped to ±``bound``
+    (m/s²), bit for bit those of :func:`envs.kernels_observations.flocking_step` and
+    :func:`envs.kernels_actions.flocking_step_actions`. The (n, 4) ``state`` is copied into
+    ``own`` (the env's state, read by the slots); ``params`` = (r², ε, 1 / ‖r‖_σ, h, d, cell
+    side ≥ r); ``law``: the (8,) gains of :func:`envs.controllers.flocking_params`."""
     d_rew, cell = params[4], params[5]
     eps, d_sigma, a_, b_ = law[0], law[1], law[2], law[3]
     shift = abs(a_ - b_) / math.sqrt(4.0 * a_ * b_) if a_ * b_ > 0 else 0.0

@@ -4,12 +4,16 @@ A :class:`World` owns a fresh ``pymunk.Space`` (no gravity), one circular dynami
 infinite moment per robot and four static wall segments on the arena border. From
 ``physics_hash_threshold`` robots the space indexes shapes with a spatial hash of cell side
 ``HASH_CELL_RADII`` robot radii instead of pymunk's bounding-box tree (faster for thousands of
-equal discs; deterministic too, but not the tree's bits: contacts are solved in another order).
+equal discs; deterministic too, but not the tree's bits: contacts are solved in another order),
+and adds the bodies in the Z-order of their start positions (:func:`z_order`: neighbours near
+in memory, 0.72x the physics time again at n = 10^4).
 Forces are written with one ``pymunk.batch.set_space_bodies(FORCE)`` call per substep and states
 are read with one ``get_space_bodies`` call, rows mapped to robots through ``BODY_ID``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 import pymunk
@@ -18,13 +22,24 @@ from numpy.typing import NDArray
 
 from envs.config import SwarmConfig
 
-__all__ = ["HASH_CELL_RADII", "World"]
+__all__ = ["HASH_CELL_RADII", "World", "z_order"]
 
 HASH_CELL_RADII = 6.0
 """Spatial-hash cell side in robot radii (3 diameters: measured best of 2-12 radii at n = 10^4)."""
 
 _FORCE = pmb.BodyFields.FORCE
 _READ_FIELDS = pmb.BodyFields.BODY_ID | pmb.BodyFields.POSITION | pmb.BodyFields.VELOCITY
+
+
+def z_order(pos: NDArray[np.float64], cell: float) -> NDArray[np.intp]:
+    """Robot indices sorted along the Z-order (Morton) curve of cells of side ``cell`` (m) over
+    the (n, 2) positions ``pos``: robots close in space end up close in the order."""
+    q = np.clip((pos - pos.min(axis=0)) / cell, 0, 0xFFFF).astype(np.uint64)
+    code = np.zeros(pos.shape[0], dtype=np.uint64)
+    for bit in range(16):  # interleave the bits of the two cell coordinates
+        for axis in range(2):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
+    return np.argsort(code, kind="stable")
 
 
 class World:
@@ -50,20 +65,25 @@ class World:
         space.damping = config.damping
         space.collision_slop = config.collision_slop
         space.iterations = config.solver_iterations
+        order: Sequence[int] = range(self.n)
         if self.n >= config.physics_hash_threshold:  # before any shape is added
-            space.use_spatial_hash(HASH_CELL_RADII * config.robot_radius, max(self.n, 1000))
+            cell = HASH_CELL_RADII * config.robot_radius
+            space.use_spatial_hash(cell, max(self.n, 1000))
+            order = z_order(pos, cell).tolist()  # neighbours in memory: fewer cache misses
         self._add_walls(space)
-        self.bodies: list[pymunk.Body] = []
+        bodies: list[pymunk.Body | None] = [None] * self.n
         vel = np.zeros_like(pos) if vel is None else vel
-        for (x, y), (vx, vy) in zip(pos.tolist(), vel.tolist(), strict=True):
+        xy, v = pos.tolist(), vel.tolist()
+        for r in order:
             body = pymunk.Body(config.robot_mass, float("inf"))
-            body.position = (x, y)
-            body.velocity = (vx, vy)
+            body.position = tuple(xy[r])
+            body.velocity = tuple(v[r])
             shape = pymunk.Circle(body, config.robot_radius)
             shape.elasticity = config.elasticity
             shape.friction = 0.0
             space.add(body, shape)
-            self.bodies.append(body)
+            bodies[r] = body
+        self.bodies: list[pymunk.Body] = bodies  # type: ignore[assignment] # robot order
         self.space = space
         self._ids = np.array([b.id for b in self.bodies], dtype=np.uintp)
         self._id_order = np.argsort(self._ids)

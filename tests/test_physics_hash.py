@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import envs
+from envs.physics import HASH_CELL_RADII, World, z_order
 
 RADIUS = envs.FlockingConfig().robot_radius
 
@@ -45,3 +46,19 @@ def test_spatial_hash_threshold_validation() -> None:
             match=f"^physics_hash_threshold must be an int.*, got {re.escape(repr(bad))}$",
         ):
             envs.FlockingEnv(physics_hash_threshold=bad)
+
+
+def test_hashed_world_adds_bodies_in_z_order_and_still_maps_rows_to_robots() -> None:
+    rng = np.random.default_rng(2)
+    pos = rng.uniform(-3, 3, size=(200, 2))
+    cfg = envs.FlockingConfig(physics_hash_threshold=0)
+    world = World(pos, cfg, vel=rng.normal(size=(200, 2)))
+    order = z_order(pos, HASH_CELL_RADII * cfg.robot_radius)
+    assert [b.id for b in world.space.bodies] == [world.bodies[r].id for r in order]
+    assert not np.array_equal(order, np.arange(200))  # not the robot order: rows are remapped
+    state = world.step(rng.normal(size=(200, 2)))
+    for i, body in enumerate(world.bodies):  # row i is robot i, whatever the body order
+        np.testing.assert_array_equal(state[i, :2], tuple(body.position))
+        np.testing.assert_array_equal(state[i, 2:], tuple(body.velocity))
+    near = np.linalg.norm(np.diff(pos[order], axis=0), axis=1).mean()
+    assert near < 0.5 * np.linalg.norm(np.diff(pos, axis=0), axis=1).mean()  # local in memory
