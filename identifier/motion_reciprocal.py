@@ -1,0 +1,165 @@
+"""Reciprocal regressions: every robot's motion equation solved jointly, with ``c_ij = c_ji``.
+
+The per-robot regressions of :mod:`identifier.motion` estimate robot i's row of influences from
+robot i's motion alone, so each row has n unknowns. When interactions are reciprocal — an
+undirected interaction graph, equal and opposite spring forces, a consensus law on a symmetric
+Laplacian — the influence of j on i equals that of i on j, and robot j's equation carries
+information about the same coefficient. Solving all n equations together with that constraint
+halves the unknowns (n(n − 1)/2 pair coefficients plus one own coefficient per robot). It
+matters most where a window is short or slow: over 49 frames of noise-free springs the
+positions of 20 bodies span too few directions for any one robot's equation, but all 20
+together pin the symmetric coefficient matrix down.
+
+Model of robot i's equation (shared by the s axes, one intercept per robot and axis):
+``target_i(t) = Σ_j c_ij x_j(t) + b_i vel_i(t) + o_i + noise`` with ``C = Cᵀ``; ``target`` is
+the acceleration (second difference) or, first order, the next frame's step
+``x(t+1) − x(t)`` (no velocity column). Least squares over all equations at once, one pooled
+residual variance for the t-statistics. Fixed statistic: no parameters, no gradient.
+
+How it is solved, exactly and in O(n⁴) rather than the O(n⁶) of a dense solve over the
+n(n + 1)/2 unknowns. With the intercepts removed by centring and the own velocity partialled
+out, robot i's Gram matrix of the positions is ``K − ũ_i ũ_iᵀ`` (K = the positions' Gram
+matrix, shared; ũ_i = their inner products with robot i's velocity over its norm). Without the
+rank-one terms the normal equations are the Lyapunov equation ``CK + KC = H + Hᵀ`` (H_ij =
+<target_i, x_j>), solved in K's eigenbasis; the n rank-one terms enter through the Woodbury
+identity (an n × n capacitance matrix), and so do the diagonal of the inverse (the
+coefficients' variances).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from identifier.motion import Regression, finite_differences
+
+__all__ = ["reciprocal_regression"]
+
+
+def _centre_axes(a: torch.Tensor) -> torch.Tensor:
+    """(B, n, T, s) -> (B, n, s·T) samples centred per robot and axis (the axis intercepts)."""
+    a = a - a.mean(dim=2, keepdim=True)
+    return a.transpose(2, 3).flatten(start_dim=2)
+
+
+class _Lyapunov:
+    """Solves ``CK + KC = Z`` for symmetric C, given (B, n, n) symmetric positive definite K."""
+
+    def __init__(self, gram: torch.Tensor) -> None:
+        lam, self.u = torch.linalg.eigh(gram)
+        self.w = 1.0 / (lam.unsqueeze(-1) + lam.unsqueeze(-2))  # (B, n, n) 1/(λ_a + λ_b)
+
+    def solve(self, z: torch.Tensor) -> torch.Tensor:
+        """(B, ..., n, n) right-hand sides -> solutions, same shape."""
+        u = self.u.view(self.u.shape[0], *([1] * (z.dim() - 3)), *self.u.shape[1:])
+        w = self.w.view(u.shape)
+        return u @ ((u.transpose(-1, -2) @ z @ u) * w) @ u.transpose(-1, -2)
+
+    def inverse_diagonal(self) -> torch.Tensor:
+        """(B, n, n) the diagonal of the inverse operator in the unique-coefficient coordinates:
+        ``Σ_ab W_ab (U_ia² U_jb² + U_ia U_ja U_ib U_jb)`` for pair (i, j)."""
+        u, w = self.u, self.w
+        sq = u * u
+        first = sq @ w @ sq.transpose(1, 2)
+        prod = u.unsqueeze(2) * u.unsqueeze(1)  # (B, i, j, a) = U_ia U_ja
+        second = ((prod @ w.unsqueeze(1)) * prod).sum(-1)
+        return first + second
+
+
+def _systems(
+    x: torch.Tensor, first_order: bool
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None, int]:
+    """Centred normal-equation pieces: K (B, n, n), H (B, n, n) with H_ij = <target_i, x_j>
+    (own velocity partialled out), the targets' residual squares (B, n), ũ (B, n, n) or None,
+    and the columns each equation loses to the intercepts and the own velocity."""
+    if first_order:
+        if x.shape[2] < 3:
+            raise ValueError(f"a motion window needs d >= 3 frames, got d = {x.shape[2]}")
+        pos, target, own = x[:, :, :-1], x[:, :, 1:] - x[:, :, :-1], None
+    else:
+        pos, own, target = finite_differences(x)
+    s = pos.shape[-1]
+    p, y = _centre_axes(pos), _centre_axes(target)
+    gram = p @ p.transpose(1, 2)
+    rhs = y @ p.transpose(1, 2)
+    target_sq = y.pow(2).sum(-1)
+    if own is None:
+        return gram, rhs, target_sq, None, s
+    v = _centre_axes(own)
+    vv = v.pow(2).sum(-1).clamp_min(torch.finfo(x.dtype).tiny)  # (B, n)
+    vy = (v * y).sum(-1)
+    u_tilde = (v @ p.transpose(1, 2)) / vv.sqrt().unsqueeze(-1)  # row i: <v_i, x_j> / |v_i|
+    rhs = rhs - u_tilde * (vy / vv.sqrt()).unsqueeze(-1)
+    return gram, rhs, target_sq - vy * vy / vv, u_tilde, s + 1
+
+
+def _woodbury(
+    lyap: _Lyapunov, u_tilde: torch.Tensor, coef: torch.Tensor, var: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Add the n rank-one terms ``−w_i w_iᵀ`` (robot i's own velocity) to the Lyapunov
+    solution ``coef`` (B, n, n) and its inverse diagonal ``var`` (B, n, n), by Woodbury."""
+    bsz, n = coef.shape[:2]
+    eye = torch.eye(n, dtype=coef.dtype, device=coef.device)
+    # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
+    e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
+    a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
+    cap = torch.einsum("bkj,bikj->bki", u_tilde, a)  # (B, k, i) = w_kᵀ a_i
+    # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
+    # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
+    lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
+    inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
+    g = (u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
+    coef = coef + ((inv_cap @ g).unsqueeze(-1) * a).sum(1)
+    flat = a.reshape(bsz, n, n * n)
+    return coef, var + ((inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
+
+
+def reciprocal_regression(
+    x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False
+) -> Regression:
+    """All robots' motion equations solved jointly with reciprocal influences ``c_ij = c_ji``.
+
+    Args:
+        x: (B, n, d, s) positions (any units, any frame spacing), d >= 3; float64 advised.
+        ridge: Tikhonov weight relative to the mean diagonal of the positions' Gram matrix
+            (numerical only by default: the estimate is unbiased, and a larger ridge only
+            blurs slow windows).
+        first_order: regress the next step ``x(t+1) − x(t)`` on the positions instead of the
+            acceleration (the first-order consensus law; no velocity column).
+
+    Returns:
+        A :class:`identifier.motion.Regression` whose ``coef`` and ``tstat`` are symmetric
+        (B, n, n) (diagonal: each robot's own-position coefficient), in (target units) per
+        (position unit); t-statistics unit-free and frame-spacing-free; ``r2`` of the centred
+        targets.
+    """
+    if x.dim() != 4 or x.shape[1] < 2:
+        raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
+    if not ridge >= 0:
+        raise ValueError(f"ridge must be >= 0, got {ridge}")
+    gram, rhs, target_sq, u_tilde, own_cols = _systems(x, first_order)
+    n = rhs.shape[1]
+    eye = torch.eye(n, dtype=x.dtype, device=x.device)
+    scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1)
+    scale = torch.where(scale > 1e-200, scale, torch.ones_like(scale))  # nothing moves: all 0
+    lyap = _Lyapunov(gram + max(ridge, 1e-14) * scale.view(-1, 1, 1) * eye)
+    coef = lyap.solve(rhs + rhs.transpose(1, 2))
+    var = lyap.inverse_diagonal()
+    if u_tilde is not None:
+        coef, var = _woodbury(lyap, u_tilde, coef, var)
+    coef = 0.5 * (coef + coef.transpose(1, 2))  # symmetric to the last bit, not to rounding
+    var = 0.5 * (var + var.transpose(1, 2))
+    fit = (coef * rhs).sum(-1)
+    quad = ((coef @ gram) * coef).sum(-1)
+    if u_tilde is not None:
+        quad = quad - (coef * u_tilde).sum(-1).pow(2)
+    rss = (target_sq - 2.0 * fit + quad).clamp_min(0.0)
+    frames = x.shape[2] - (1 if first_order else 2)
+    dof = max(n * (frames * x.shape[3] - own_cols) - n * (n + 1) // 2, 1)
+    tiny = torch.finfo(x.dtype).tiny
+    # floored at 1e-12 of the targets' mean square: a noise-free window (rounding residuals
+    # only) keeps finite, ordered t-statistics instead of coef / 0
+    floor = 1e-12 * target_sq.sum(-1) / (n * frames * x.shape[3]) + tiny
+    sigma2 = torch.maximum(rss.sum(-1) / dof, floor)
+    tstat = coef / (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
+    r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)
+    return Regression(coef, tstat, (rss / (frames * x.shape[3])).sqrt(), r2)
