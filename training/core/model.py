@@ -47,6 +47,11 @@ def parameter_average(model: GraphIdentifier) -> GraphIdentifier:
 
 @torch.no_grad()
 def update_average(average: GraphIdentifier, model: GraphIdentifier, decay: float) -> None:
-    """``average ← decay·average + (1 − decay)·model``, parameter by parameter."""
-    for pa, p in zip(average.parameters(), model.parameters(), strict=True):
-        pa.lerp_(p, 1.0 - decay)
+    """``average ← decay·average + (1 − decay)·model``, parameter by parameter (one
+    ``torch._foreach_lerp_`` over all of them: the same ``lerp`` per element, one call)."""
+    targets, sources = list(average.parameters()), list(model.parameters())
+    if len(targets) != len(sources):
+        raise ValueError(
+            f"average has {len(targets)} parameters and model {len(sources)}: not the same model"
+        )
+    torch._foreach_lerp_(targets, sources, 1.0 - decay)

@@ -65,6 +65,33 @@ def _loss(
     return loss
 
 
+@torch.no_grad()
+def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
+    """Scale the gradients of ``params`` in place so their global 2-norm is at most ``max_norm``.
+
+    The same arithmetic as ``torch.nn.utils.clip_grad_norm_`` (per-tensor norms, the norm of
+    their stack, ``grad · min(max_norm / (norm + 1e-6), 1)``), so the result is bit for bit
+    the same; it skips that function's per-call grouping by device and dtype when every
+    gradient shares one (and hands mixed devices or dtypes to it).
+
+    Args:
+        params: the parameters (those without a gradient are skipped).
+        max_norm: the largest global gradient norm kept.
+
+    Returns:
+        The 0-d global norm before clipping.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.tensor(0.0)
+    first = grads[0]
+    if any(g.device != first.device or g.dtype != first.dtype for g in grads):
+        return torch.nn.utils.clip_grad_norm_(params, max_norm)
+    total = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+    torch._foreach_mul_(grads, torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+    return total
+
+
 def train_step(
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
@@ -107,7 +134,7 @@ def train_step(
     if after_backward is not None:
         after_backward()
     if grad_clip > 0:
-        torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+        clip_grad_norm(list(model.parameters()), grad_clip)
     optimizer.step()
     state = out.solver_state
     return StepOutput(

@@ -1,0 +1,95 @@
+"""The fast parts of one update (clipping, parameter average, Adam) equal the plain ones bit
+for bit, so a faster `swarmgraph train` is the same training."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from identifier import IdentifierConfig
+from training.core.model import parameter_average, seeded_model, update_average
+from training.core.step import clip_grad_norm
+
+
+def _model_with_grads(seed: int, scale: float) -> torch.nn.Module:
+    model = seeded_model(IdentifierConfig.flocking(), seed)
+    gen = torch.Generator().manual_seed(seed + 1)
+    for p in model.parameters():
+        p.grad = scale * torch.randn(p.shape, generator=gen)
+    return model
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 30.0])  # norms well below, near and above 10
+def test_clip_grad_norm_equals_torch_bit_for_bit(scale: float) -> None:
+    ours, theirs = _model_with_grads(0, scale), _model_with_grads(0, scale)
+    theirs.pairwise.slope.grad = None  # a parameter without a gradient is skipped by both
+    ours.pairwise.slope.grad = None
+    norm = clip_grad_norm(list(ours.parameters()), 10.0)
+    ref = torch.nn.utils.clip_grad_norm_(theirs.parameters(), 10.0)
+    assert torch.equal(norm, ref)
+    for a, b in zip(ours.parameters(), theirs.parameters(), strict=True):
+        assert (a.grad is None) == (b.grad is None)
+        if a.grad is not None:
+            assert torch.equal(a.grad, b.grad)
+    after = torch.linalg.vector_norm(
+        torch.cat([p.grad.flatten() for p in ours.parameters() if p.grad is not None])
+    )
+    assert after <= 10.0 * (1 + 1e-5)
+    if float(ref) < 10.0:  # below the limit nothing changes
+        fresh = _model_with_grads(0, scale)
+        fresh.pairwise.slope.grad = None
+        for a, b in zip(ours.parameters(), fresh.parameters(), strict=True):
+            if a.grad is not None:
+                assert torch.equal(a.grad, b.grad)
+
+
+def test_clip_grad_norm_without_gradients_is_zero_and_harmless() -> None:
+    model = seeded_model(IdentifierConfig.flocking(), 0)
+    assert float(clip_grad_norm(list(model.parameters()), 1.0)) == 0.0
+    assert all(p.grad is None for p in model.parameters())
+
+
+def test_update_average_equals_the_per_parameter_lerp() -> None:
+    model = _model_with_grads(3, 1.0)
+    average, ref = parameter_average(model), parameter_average(model)
+    gen = torch.Generator().manual_seed(7)
+    for _ in range(3):
+        with torch.no_grad():
+            for p in model.parameters():
+                p.add_(torch.randn(p.shape, generator=gen))
+        update_average(average, model, 0.99)
+        with torch.no_grad():
+            for pa, p in zip(ref.parameters(), model.parameters(), strict=True):
+                pa.lerp_(p, 1.0 - 0.99)
+    for a, b in zip(average.parameters(), ref.parameters(), strict=True):
+        assert torch.equal(a, b)
+        assert not a.requires_grad
+    pairs = zip(average.parameters(), model.parameters(), strict=True)
+    assert any(not torch.equal(a, p) for a, p in pairs)  # an average, not a copy
+
+
+def test_update_average_refuses_another_architecture() -> None:
+    model = seeded_model(IdentifierConfig.flocking(), 0)
+    other = seeded_model(IdentifierConfig(), 0)  # the monotone calibration: other parameters
+    with pytest.raises(ValueError, match="parameters"):
+        update_average(parameter_average(other), model, 0.99)
+
+
+def test_foreach_adam_equals_the_single_tensor_loop() -> None:
+    """`swarmgraph train` builds Adam with foreach=True; its steps are the default's."""
+    runs = []
+    for foreach in (False, True):
+        model = seeded_model(IdentifierConfig.flocking(), 0)
+        opt = torch.optim.Adam(model.parameters(), lr=3e-3, foreach=foreach)
+        gen = torch.Generator().manual_seed(1)
+        for step in range(20):
+            for group in opt.param_groups:
+                group["lr"] = 3e-3 * (1 - step / 40)
+            for p in model.parameters():
+                p.grad = torch.randn(p.shape, generator=gen)
+            opt.step()
+        runs.append([p.detach().clone() for p in model.parameters()])
+    start = list(seeded_model(IdentifierConfig.flocking(), 0).parameters())
+    for a, b, s in zip(*runs, start, strict=True):
+        assert torch.equal(a, b)
+        assert not torch.equal(a, s)
