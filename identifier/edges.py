@@ -58,10 +58,29 @@ def triu_indices(n: int, device: torch.device | None = None) -> tuple[torch.Tens
     return idx[0], idx[1]
 
 
+_UPPER_FLAT: dict[tuple[int, torch.device], torch.Tensor] = {}
+
+
+def _upper_flat(n: int, device: torch.device) -> torch.Tensor:
+    """Flat positions ``i·n + j`` of the pairs i < j, row-major (cached per n and device)."""
+    key = (n, device)
+    if key not in _UPPER_FLAT:
+        i, j = triu_indices(n, device)
+        _UPPER_FLAT[key] = i * n + j
+    return _UPPER_FLAT[key]
+
+
 def edge_vector(adj: torch.Tensor) -> torch.Tensor:
-    """Half-vectorisation ``w = vech(W)`` of a (..., n, n) matrix -> (..., n(n-1)/2)."""
-    i, j = triu_indices(adj.shape[-1], adj.device)
-    return adj[..., i, j]
+    """Half-vectorisation ``w = vech(W)`` of a (..., n, n) matrix -> (..., n(n-1)/2).
+
+    One ``index_select`` of the flattened matrix at cached positions: the same values, in the
+    same order, as ``adj[..., i, j]`` with :func:`triu_indices`.
+    """
+    n = adj.shape[-1]
+    if adj.dim() < 2 or adj.shape[-2] != n:
+        raise ValueError(f"adj must be square in its last two axes, got {tuple(adj.shape)}")
+    flat = adj.reshape(*adj.shape[:-2], n * n)
+    return flat.index_select(-1, _upper_flat(n, adj.device))
 
 
 def to_adjacency(w: torch.Tensor, n: int) -> torch.Tensor:
