@@ -15,6 +15,7 @@ from identifier.config import IdentifierConfig
 from identifier.edges import check_finite
 from identifier.encoder import TrajectoryEncoder
 from identifier.motion_encoder import MotionEncoder
+from identifier.pair_calibration import calibrate_upper, native_ready
 from identifier.precision import normalized_scores, spectral_precision
 from identifier.solver import SolverState, solve_graph
 from identifier.solver_knn import solve_graph_knn, to_dense
@@ -90,7 +91,21 @@ class PairwiseCalibration(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def forward(self, w: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        """(B, n, n) solver weights and feature distances -> (B, n, n) weights in [0, 1)."""
+        """(B, n, n) solver weights and feature distances -> (B, n, n) weights in [0, 1).
+
+        Symmetric CPU inputs (the solver's and the encoder's always are symmetric) take
+        :func:`identifier.pair_calibration.calibrate_upper`: the same map on the pairs i < j
+        only, in native code; any other input the module form :meth:`full`.
+        """
+        if native_ready(w, y, self.out.weight.shape[-1]):
+            lin1, lin2 = self.net[0], self.net[2]
+            params = (lin1.weight, lin1.bias, lin2.weight, lin2.bias, self.out.weight,
+                      self.out.bias, self.slope, self.bias)  # fmt: skip
+            return calibrate_upper(w, y, self.eps, params)
+        return self.full(w, y)
+
+    def full(self, w: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` on every ordered pair, as plain modules (any (..., n, n) input)."""
         n = w.shape[-1]
         off = 1.0 - torch.eye(n, dtype=w.dtype, device=w.device)
         u = torch.log(w.clamp_min(0.0) + self.eps)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 CSRC = HERE / "csrc"
-SOURCES = ("dense.cpp", "table.cpp", "knn_grid.cpp", "pairwise.cpp", "module.cpp")
+SOURCES = ("dense.cpp", "table.cpp", "knn_grid.cpp", "pairwise.cpp", "pair_calib.cpp", "module.cpp")
 HEADERS = ("common.h", "dense_sweep.h")
 FLAGS = ("-O3", "-std=c++17", "-fopenmp-simd", "-ffp-contract=off", "-fvisibility=hidden")
 MARK = b"SGHASH:"

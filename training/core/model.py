@@ -49,7 +49,8 @@ def parameter_average(model: GraphIdentifier) -> GraphIdentifier:
 def update_average(average: GraphIdentifier, model: GraphIdentifier, decay: float) -> None:
     """``average ← decay·average + (1 − decay)·model``, parameter by parameter (one
     ``torch._foreach_lerp_`` over all of them: the same ``lerp`` per element, one call)."""
-    targets, sources = list(average.parameters()), list(model.parameters())
+    targets: list[torch.Tensor] = list(average.parameters())
+    sources: list[torch.Tensor] = list(model.parameters())
     if len(targets) != len(sources):
         raise ValueError(
             f"average has {len(targets)} parameters and model {len(sources)}: not the same model"
