@@ -99,6 +99,7 @@ class PairwiseCalibration(nn.Module):
         """
         if native_ready(w, y, self.out.weight.shape[-1]):
             lin1, lin2 = self.net[0], self.net[2]
+            assert isinstance(lin1, nn.Linear) and isinstance(lin2, nn.Linear)
             params = (lin1.weight, lin1.bias, lin2.weight, lin2.bias, self.out.weight,
                       self.out.bias, self.slope, self.bias)  # fmt: skip
             return calibrate_upper(w, y, self.eps, params)
