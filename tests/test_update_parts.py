@@ -75,21 +75,24 @@ def test_update_average_refuses_another_architecture() -> None:
         update_average(parameter_average(other), model, 0.99)
 
 
-def test_foreach_adam_equals_the_single_tensor_loop() -> None:
-    """`swarmgraph train` builds Adam with foreach=True; its steps are the default's."""
-    runs = []
-    for foreach in (False, True):
-        model = seeded_model(IdentifierConfig.flocking(), 0)
-        opt = torch.optim.Adam(model.parameters(), lr=3e-3, foreach=foreach)
-        gen = torch.Generator().manual_seed(1)
-        for step in range(20):
-            for group in opt.param_groups:
-                group["lr"] = 3e-3 * (1 - step / 40)
-            for p in model.parameters():
-                p.grad = torch.randn(p.shape, generator=gen)
-            opt.step()
-        runs.append([p.detach().clone() for p in model.parameters()])
+def _adam_run(**options: bool) -> list[torch.Tensor]:
+    model = seeded_model(IdentifierConfig.flocking(), 0)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3, **options)
+    gen = torch.Generator().manual_seed(1)
+    for step in range(50):
+        for group in opt.param_groups:
+            group["lr"] = 3e-3 * (1 - step / 100)
+        for p in model.parameters():
+            p.grad = torch.randn(p.shape, generator=gen)
+        opt.step()
+    return [p.detach().clone() for p in model.parameters()]
+
+
+def test_fused_adam_is_the_single_tensor_loop_up_to_rounding() -> None:
+    """`swarmgraph train` builds Adam with fused=True: after 50 steps of lr 3e-3 (each moving a
+    parameter by about lr) its parameters sit within float32 rounding of the default loop's."""
+    fused, single = _adam_run(fused=True), _adam_run(foreach=False)
     start = list(seeded_model(IdentifierConfig.flocking(), 0).parameters())
-    for a, b, s in zip(*runs, start, strict=True):
-        assert torch.equal(a, b)
-        assert not torch.equal(a, s)
+    for a, b, s in zip(fused, single, start, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-5)
+        assert (a - s).abs().max() > 1e-3  # each moved 100 times more than they differ

@@ -10,7 +10,7 @@ import torch
 from identifier import GraphIdentifier, IdentifierConfig
 from training.core.runtime import model_generator
 
-__all__ = ["parameter_average", "seeded_model", "update_average"]
+__all__ = ["average_parameters", "parameter_average", "seeded_model", "update_average"]
 
 
 def seeded_model(
@@ -45,12 +45,18 @@ def parameter_average(model: GraphIdentifier) -> GraphIdentifier:
     return average
 
 
-@torch.no_grad()
 def update_average(average: GraphIdentifier, model: GraphIdentifier, decay: float) -> None:
-    """``average ← decay·average + (1 − decay)·model``, parameter by parameter (one
-    ``torch._foreach_lerp_`` over all of them: the same ``lerp`` per element, one call)."""
-    targets: list[torch.Tensor] = list(average.parameters())
-    sources: list[torch.Tensor] = list(model.parameters())
+    """``average ← decay·average + (1 − decay)·model``, parameter by parameter."""
+    average_parameters(list(average.parameters()), list(model.parameters()), decay)
+
+
+@torch.no_grad()
+def average_parameters(
+    targets: list[torch.Tensor], sources: list[torch.Tensor], decay: float
+) -> None:
+    """:func:`update_average` on the two models' parameter lists (a loop keeps them, so it
+    does not walk the modules every update): one ``torch._foreach_lerp_``, the same ``lerp``
+    per element as a loop over the parameters."""
     if len(targets) != len(sources):
         raise ValueError(
             f"average has {len(targets)} parameters and model {len(sources)}: not the same model"

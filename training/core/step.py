@@ -103,6 +103,7 @@ def train_step(
     after_backward: Callable[[], None] | None = None,
     item_weights: torch.Tensor | None = None,
     aux_weight: float = 0.0,
+    params: list[torch.Tensor] | None = None,
 ) -> StepOutput:
     """Identify ``states``, score against ``target`` with the paper's loss, take one step.
 
@@ -120,6 +121,8 @@ def train_step(
         aux_weight: weight of an auxiliary ranking term for models with pair logits (the motion
             encoder): the mean binary cross-entropy of the logits against the target weights
             (clipped to [0, 1]) over the off-diagonal pairs. 0 (default): the paper loss alone.
+        params: ``list(model.parameters())``, kept by a loop so clipping does not walk the
+            modules every update (None: walked here).
 
     Raises:
         FloatingPointError: if the loss is not finite; the parameters are left untouched.
@@ -134,7 +137,7 @@ def train_step(
     if after_backward is not None:
         after_backward()
     if grad_clip > 0:
-        clip_grad_norm(list(model.parameters()), grad_clip)
+        clip_grad_norm(list(model.parameters()) if params is None else params, grad_clip)
     optimizer.step()
     state = out.solver_state
     return StepOutput(

@@ -22,7 +22,7 @@ from training.core.checkpointing import Progress, save_training_state
 from training.core.config import to_dict
 from training.core.heldout import WindowBatch, evaluate
 from training.core.metrics_log import MetricsLog
-from training.core.model import update_average
+from training.core.model import average_parameters
 from training.core.runtime import Interrupted, StopSignals, episode_rng
 from training.core.step import StepOutput, train_step
 from training.online.config import OnlineConfig
@@ -74,6 +74,16 @@ class TrainingLoop:
         default_factory=lambda: dict.fromkeys(("loop", "eval", "loop_cpu", "eval_cpu"), 0.0)
     )
     provenance: dict[str, Any] = field(default_factory=dict)
+    _params: tuple[list[torch.Tensor], list[torch.Tensor]] | None = field(default=None, init=False)
+
+    def _parameter_lists(self) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """The net's and the average's parameters (the average's empty without one), listed
+        once: walking the modules every update costs more than the parameter average itself."""
+        if self._params is None:
+            average = self.model.average
+            self._params = (list(self.model.net.parameters()),
+                            [] if average is None else list(average.parameters()))  # fmt: skip
+        return self._params
 
     def run(self) -> None:
         """Train from :attr:`progress` to ``cfg.steps`` updates; SIGINT/SIGTERM checkpoint at
@@ -124,14 +134,16 @@ class TrainingLoop:
         for group in self.model.optimizer.param_groups:
             group["lr"] = cfg.lr_at(self.progress.step)
         states_np, target_np = team.windows()
-        device = next(self.model.net.parameters()).device
+        params, averaged = self._parameter_lists()
+        device = params[0].device
         states = torch.from_numpy(states_np).to(device, torch.float32)
         target = torch.from_numpy(target_np).to(device, torch.float32)
         out = train_step(self.model.net, self.model.optimizer, states, target,
-                         solver_state=self.solver_state, grad_clip=cfg.grad_clip)  # fmt: skip
+                         solver_state=self.solver_state, grad_clip=cfg.grad_clip,
+                         params=params)  # fmt: skip
         self.solver_state = out.solver_state  # the next window's warm start
         if self.model.average is not None:
-            update_average(self.model.average, self.model.net, cfg.ema_decay)
+            average_parameters(averaged, params, cfg.ema_decay)
         step = self.progress.step + 1
         self.progress = Progress(step, self.progress.episode, t)
         rate = (step - started[1]) / max(time.perf_counter() - started[0], 1e-9)

@@ -114,9 +114,10 @@ def _train(cfg: OnlineConfig, run_dir: Path, device: torch.device, logger: Any) 
     # Provenance first: the commit and command that this process's code came from.
     meta = provenance(seed=cfg.seed, data=data_description(cfg))
     net = seeded_model(cfg.identifier, cfg.seed, device=device)
-    # foreach: one call per Adam stage over all parameters (CPU's default is a Python loop
-    # over them), the same arithmetic element for element, so the same run bit for bit.
-    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr, foreach=True)
+    # fused: one kernel for the whole Adam step over all parameters (CPU's default is a Python
+    # loop of seven tensor ops per parameter, 29 parameters); the same update up to rounding
+    # (about 1e-7 relative per step, tests/test_update_parts.py).
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=True)
     model = Model(net, optimizer, parameter_average(net) if cfg.ema_decay > 0 else None)
     progress, solver_state = _restore(cfg, run_dir, model)
     text = json.dumps(to_dict(cfg), indent=2).encode()
