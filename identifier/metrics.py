@@ -47,11 +47,9 @@ def l1_sum(adj_hat: torch.Tensor, adj: torch.Tensor) -> torch.Tensor:
 
 
 def _f1(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
-    tp = (pred & true).sum(-1).double()
-    fp = (pred & ~true).sum(-1).double()
-    fn = (~pred & true).sum(-1).double()
-    den = 2 * tp + fp + fn
-    return torch.where(den > 0, 2 * tp / den.clamp_min(1), torch.ones_like(den))
+    tp = (pred & true).sum(-1)
+    den = (pred.sum(-1) + true.sum(-1)).double()  # 2·tp + fp + fn, an exact integer
+    return torch.where(den > 0, 2 * tp.double() / den.clamp_min(1), torch.ones_like(den))
 
 
 def f1(

@@ -100,7 +100,7 @@ def _kind(x: object, real: type) -> type:
 
 def _value(x: object) -> object:
     if isinstance(x, torch.Tensor):
-        if x.device.type != "cpu" or not x.is_contiguous():
+        if not (x.is_cpu and x.is_contiguous()):
             raise ValueError("native kernels take contiguous CPU tensors")
         return x.data_ptr()
     return x
