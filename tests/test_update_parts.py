@@ -96,3 +96,23 @@ def test_fused_adam_is_the_single_tensor_loop_up_to_rounding() -> None:
     for a, b, s in zip(fused, single, start, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=1e-5)
         assert (a - s).abs().max() > 1e-3  # each moved 100 times more than they differ
+
+
+def test_train_step_puts_every_module_in_training_mode() -> None:
+    """train_step skips nn.Module.train when every module already trains; a model with one
+    submodule left in eval mode is still switched back as a whole."""
+    from training.core.step import train_step
+
+    model = seeded_model(IdentifierConfig.flocking(), 0)
+    opt = torch.optim.SGD(model.parameters(), lr=0.0)
+    gen = torch.Generator().manual_seed(0)
+    states = torch.cumsum(0.05 * torch.randn(2, 6, 10, 2, generator=gen), dim=2)
+    states = states + 2.0 * torch.rand(2, 6, 1, 2, generator=gen)
+    target = torch.zeros(2, 6, 6)
+    model.eval()
+    model.encoder.train()  # mixed: the root and most modules in eval mode
+    train_step(model, opt, states, target)
+    assert all(m.training for m in model.modules())
+    model.pairwise.eval()  # only a leaf in eval mode
+    train_step(model, opt, states, target)
+    assert all(m.training for m in model.modules())

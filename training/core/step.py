@@ -72,7 +72,8 @@ def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
     The same arithmetic as ``torch.nn.utils.clip_grad_norm_`` (per-tensor norms, the norm of
     their stack, ``grad · min(max_norm / (norm + 1e-6), 1)``), so the result is bit for bit
     the same; it skips that function's per-call grouping by device and dtype when every
-    gradient shares one (and hands mixed devices or dtypes to it).
+    gradient shares one (and hands mixed devices or dtypes to it), and the multiplication by 1
+    when the norm is below the limit.
 
     Args:
         params: the parameters (those without a gradient are skipped).
@@ -88,7 +89,11 @@ def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
     if any(g.device != first.device or g.dtype != first.dtype for g in grads):
         return torch.nn.utils.clip_grad_norm_(params, max_norm)
     total = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
-    torch._foreach_mul_(grads, torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+    coef = float(torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+    if coef != 1.0:  # g·1 = g: below the limit there is nothing to scale
+        # A Python float multiplies as the float32 0-d tensor it came from (exactly that
+        # value, rounded to the gradients' dtype), without a per-gradient tensor cast.
+        torch._foreach_mul_(grads, coef)
     return total
 
 
@@ -127,7 +132,8 @@ def train_step(
     Raises:
         FloatingPointError: if the loss is not finite; the parameters are left untouched.
     """
-    model.train()
+    if not all(m.training for m in model.modules()):  # train() sets each module's flag anew
+        model.train()
     optimizer.zero_grad(set_to_none=True)
     out = model.identify(states, state=solver_state)
     loss = _loss(out, target, item_weights, aux_weight)
