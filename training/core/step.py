@@ -65,6 +65,38 @@ def _loss(
     return loss
 
 
+@torch.no_grad()
+def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
+    """Scale the gradients of ``params`` in place so their global 2-norm is at most ``max_norm``.
+
+    The same arithmetic as ``torch.nn.utils.clip_grad_norm_`` (per-tensor norms, the norm of
+    their stack, ``grad · min(max_norm / (norm + 1e-6), 1)``), so the result is bit for bit
+    the same; it skips that function's per-call grouping by device and dtype when every
+    gradient shares one (and hands mixed devices or dtypes to it), and the multiplication by 1
+    when the norm is below the limit.
+
+    Args:
+        params: the parameters (those without a gradient are skipped).
+        max_norm: the largest global gradient norm kept.
+
+    Returns:
+        The 0-d global norm before clipping.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.tensor(0.0)
+    first = grads[0]
+    if any(g.device != first.device or g.dtype != first.dtype for g in grads):
+        return torch.nn.utils.clip_grad_norm_(params, max_norm)
+    total = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+    coef = float(torch.clamp(float(max_norm) / (total + 1e-6), max=1.0))
+    if coef != 1.0:  # g·1 = g: below the limit there is nothing to scale
+        # A Python float multiplies as the float32 0-d tensor it came from (exactly that
+        # value, rounded to the gradients' dtype), without a per-gradient tensor cast.
+        torch._foreach_mul_(grads, coef)
+    return total
+
+
 def train_step(
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
@@ -76,6 +108,7 @@ def train_step(
     after_backward: Callable[[], None] | None = None,
     item_weights: torch.Tensor | None = None,
     aux_weight: float = 0.0,
+    params: list[torch.Tensor] | None = None,
 ) -> StepOutput:
     """Identify ``states``, score against ``target`` with the paper's loss, take one step.
 
@@ -93,11 +126,14 @@ def train_step(
         aux_weight: weight of an auxiliary ranking term for models with pair logits (the motion
             encoder): the mean binary cross-entropy of the logits against the target weights
             (clipped to [0, 1]) over the off-diagonal pairs. 0 (default): the paper loss alone.
+        params: ``list(model.parameters())``, kept by a loop so clipping does not walk the
+            modules every update (None: walked here).
 
     Raises:
         FloatingPointError: if the loss is not finite; the parameters are left untouched.
     """
-    model.train()
+    if not all(m.training for m in model.modules()):  # train() sets each module's flag anew
+        model.train()
     optimizer.zero_grad(set_to_none=True)
     out = model.identify(states, state=solver_state)
     loss = _loss(out, target, item_weights, aux_weight)
@@ -107,7 +143,7 @@ def train_step(
     if after_backward is not None:
         after_backward()
     if grad_clip > 0:
-        torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+        clip_grad_norm(list(model.parameters()) if params is None else params, grad_clip)
     optimizer.step()
     state = out.solver_state
     return StepOutput(
