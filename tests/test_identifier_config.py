@@ -168,10 +168,15 @@ def test_shipped_flat_checkpoints_read_field_for_field() -> None:
     paths = sorted(root.glob("checkpoints/*.pt"))
     assert any(p.name == "motion.pt" for p in paths) and len(paths) >= 7
     unread = {*EncoderConfig.FIRST_ORDER_ONLY, "pre_layers", "standardize"}
+    flat_free: list[str] = []
     for path in paths:
         raw = dict(load_checkpoint(path)["identifier_config"])
         cfg = IdentifierConfig.from_dict(raw)
-        assert "solver_iterations" in raw, f"{path.name} is not a flat (old) config any more"
+        if "solver_iterations" not in raw:  # written by parts (retrained): it reads back whole
+            assert dict(raw["encoder"]["motion"]) == dataclasses.asdict(cfg.encoder.motion)
+            assert IdentifierConfig.from_dict(dataclasses.asdict(cfg)) == cfg
+            flat_free.append(path.name)
+            continue
         motion = raw.get("encoder") == "motion"
         assert motion == (cfg.encoder.kind == "motion")
         for key, (part, name) in FLAT.items():
@@ -187,3 +192,4 @@ def test_shipped_flat_checkpoints_read_field_for_field() -> None:
                 got = {k: v for k, v in got.items() if k in want}
             assert got == want, (path.name, key, got, want)
         assert cfg.state_dim == raw["pre_layers"][0]
+    assert flat_free == ["motion.pt"]  # the one checkpoint retrained since configs went by parts
