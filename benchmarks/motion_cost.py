@@ -15,11 +15,11 @@ ratio of. Writes a markdown table (default ``benchmarks/results/motion_cost.md``
 from __future__ import annotations
 
 import argparse
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from solver import best
 
 from identifier import GraphIdentifier
 from identifier.motion import acceleration_regression, velocity_regression
@@ -28,26 +28,11 @@ from identifier.motion_reciprocal import reciprocal_regression
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _clock(device: torch.device) -> Callable[[], float]:
-    if device.type == "cuda":
-
-        def synced() -> float:
-            torch.cuda.synchronize()
-            return time.perf_counter()
-
-        return synced
-    return time.process_time
-
-
-def _best(fn: Callable[[], object], repeats: int, clock: Callable[[], float]) -> float:
-    """Fastest of ``repeats`` calls, in milliseconds (after one warm-up call)."""
+def _best_ms(fn: Callable[[], object], repeats: int, device: torch.device) -> float:
+    """Fastest of ``repeats`` calls in milliseconds (``benchmarks/solver.py``'s clock), after
+    one warm-up call."""
     fn()
-    times = []
-    for _ in range(repeats):
-        t0 = clock()
-        fn()
-        times.append(clock() - t0)
-    return 1e3 * min(times)
+    return 1e3 * best(fn, repeats, device)
 
 
 def _blocks(
@@ -78,7 +63,6 @@ def main() -> None:
     cuda = args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available())
     name = "cuda" if cuda else "cpu"
     device = torch.device(name)
-    clock = _clock(device)
     motion = GraphIdentifier.from_checkpoint(ROOT / "checkpoints/motion.pt").eval().to(device)
     first = GraphIdentifier.from_checkpoint(ROOT / "checkpoints/flocking.pt").eval().to(device)
     gen = torch.Generator().manual_seed(0)
@@ -88,7 +72,8 @@ def main() -> None:
             x = torch.randn(1, n, d, 2, generator=gen, dtype=torch.float64).cumsum(2).to(device)
             with torch.no_grad():
                 ms = {
-                    k: _best(f, args.repeats, clock) for k, f in _blocks(x, first, motion).items()
+                    k: _best_ms(f, args.repeats, device)
+                    for k, f in _blocks(x, first, motion).items()
                 }
             rows.append((n, d, ms))
             print(n, d, {k: round(v, 2) for k, v in ms.items()}, flush=True)

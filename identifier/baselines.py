@@ -163,6 +163,13 @@ def _top_normalised(scores: torch.Tensor) -> torch.Tensor:
     return normalized_scores(scores.clamp_min(0.0))
 
 
+def _coupling_scores(pair: torch.Tensor, squeeze: bool) -> torch.Tensor:
+    """(B, n, n) symmetric pair couplings -> the regression baselines' scores: diagonal dropped,
+    :func:`_top_normalised`, symmetric and zero-diagonal (:func:`_out`)."""
+    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
+    return _out(_top_normalised(pair), squeeze)
+
+
 def acceleration_regression(
     traj: torch.Tensor,
     ridge: float = 1e-6,
@@ -195,8 +202,7 @@ def acceleration_regression(
     fit = motion.velocity_regression if first_order else motion.acceleration_regression
     coef = fit(x, ridge=ridge).coef
     pair = coef + coef.transpose(1, 2) if signed else coef.abs() + coef.abs().transpose(1, 2)
-    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
-    return _out(_top_normalised(pair), squeeze)
+    return _coupling_scores(pair, squeeze)
 
 
 def spectral_precision(traj: torch.Tensor, threshold: float | None = None) -> torch.Tensor:
@@ -266,10 +272,6 @@ def reciprocal_regression(
     Returns:
         (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
     """
-    if not ridge >= 0:
-        raise ValueError(f"ridge must be >= 0, got {ridge}")
-    x, squeeze = _batched(traj)
+    x, squeeze = _batched(traj)  # the regression refuses a negative ridge itself
     coef = motion_reciprocal.reciprocal_regression(x, ridge=ridge, first_order=first_order).coef
-    pair = coef if signed else coef.abs()
-    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
-    return _out(_top_normalised(pair), squeeze)
+    return _coupling_scores(coef if signed else coef.abs(), squeeze)
