@@ -173,7 +173,8 @@ def test_shipped_flat_checkpoints_read_field_for_field() -> None:
         raw = dict(load_checkpoint(path)["identifier_config"])
         cfg = IdentifierConfig.from_dict(raw)
         if "solver_iterations" not in raw:  # written by parts (retrained): it reads back whole
-            assert dict(raw["encoder"]["motion"]) == dataclasses.asdict(cfg.encoder.motion)
+            for part, stored in raw.items():  # every stored field, every part, as loaded
+                assert dataclasses.asdict(getattr(cfg, part)) == stored, (path.name, part)
             assert IdentifierConfig.from_dict(dataclasses.asdict(cfg)) == cfg
             flat_free.append(path.name)
             continue
