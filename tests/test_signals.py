@@ -103,6 +103,34 @@ def test_the_viewer_server_dies_with_its_trainer(tmp_path: Path, sig: signal.Sig
         assert proc.returncode == 128 + sig
 
 
+@pytest.mark.slow
+@pytest.mark.viewer
+def test_a_viewer_that_stops_answering_does_not_hang_the_exit(tmp_path: Path) -> None:
+    """Rerun's disconnect waits without a timeout for the viewer to take the data: with the
+    server suspended, the trainer hung at its exit for good (the CI failure of stop 18). The
+    teardown is bounded (training/viewer/sinks.py close_stream): flush 5 s, then the server is
+    stopped (SIGTERM, SIGKILL after 5 s), which frees the stuck disconnect."""
+    cmd = _cmd(tmp_path, "served", "--rerun", "serve")
+    cmd[cmd.index("--steps") + 1] = "100000"
+    proc = _start(cmd)
+    server = _server_of(proc)
+    try:
+        _wait_for_step(proc, tmp_path / "served", 2)  # the stream is open and has data
+        server.suspend()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=45)
+        assert proc.returncode == 128 + signal.SIGTERM, err
+        assert "stopped after update" in err, err
+        server.wait(timeout=10)  # stopped by the trainer, not left suspended
+    finally:
+        if server.is_running():
+            server.kill()
+        if proc.poll() is None:
+            proc.kill()
+    step = load_checkpoint(tmp_path / "served" / "checkpoint.pt")["progress"]["step"]
+    assert step == max(r["step"] for r in _train_rows(tmp_path / "served"))
+
+
 def test_offline_training_stops_at_a_signal_and_resumes_exactly(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

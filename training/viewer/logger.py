@@ -22,7 +22,13 @@ import rerun as rr
 
 from training.viewer.blueprint import ALARM_COLOR, HEALTHY_COLOR, make_blueprint
 from training.viewer.entities import adjacency_entities, world_entities
-from training.viewer.sinks import SinkUnavailable, check_spec, open_sink, stop_server
+from training.viewer.sinks import (
+    SinkUnavailable,
+    check_spec,
+    close_stream,
+    open_sink,
+    stop_server,
+)
 
 __all__ = ["NullLogger", "RerunLogger"]
 
@@ -215,18 +221,20 @@ class RerunLogger:
 
     # ------------------------------------------------------------------ teardown
     def close(self) -> None:
-        """Flush and disconnect the stream; stop the ``serve`` server. Safe to call twice."""
+        """Flush and disconnect the stream; stop the ``serve`` server. Safe to call twice.
+
+        Bounded in time (:func:`training.viewer.sinks.close_stream`): a viewer that stopped
+        answering costs one warning and the stream's tail, never a hung exit.
+        """
         rec, self.rec = self.rec, None
+        server, self._server = self._server, None
         if rec is not None:
-            try:
-                rec.flush(timeout_sec=_FLUSH_TIMEOUT_S)
-                rec.disconnect()
-            except Exception as exc:
-                self._disable(f"{type(exc).__name__}: {exc}")
+            failed = close_stream(rec, server, timeout_s=_FLUSH_TIMEOUT_S)
+            if failed is not None:
+                self._disable(failed)
+        elif server is not None:
+            stop_server(server)
         self._disabled = True
-        if self._server is not None:
-            stop_server(self._server)
-            self._server = None
 
     def __enter__(self: _LoggerT) -> _LoggerT:
         return self

@@ -2,7 +2,8 @@
 
 A spec is checked (:func:`check_spec`) before any work; :func:`open_sink` opens the stream (a
 file, a running viewer, or a web viewer served by the bundled ``rerun`` executable, run as a
-subprocess bound to 127.0.0.1).
+subprocess bound to 127.0.0.1); :func:`close_stream` ends it within a bounded time, even when
+the viewer has stopped answering.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.parse
 from dataclasses import dataclass
@@ -26,6 +28,7 @@ __all__ = [
     "Sink",
     "SinkUnavailable",
     "check_spec",
+    "close_stream",
     "is_listening",
     "open_sink",
     "rerun_executable",
@@ -128,22 +131,66 @@ def start_loopback_server(
     )
     grpc_url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     deadline = time.monotonic() + timeout_s
-    while not (is_listening(grpc_url, 0.2) and is_listening(f"http://127.0.0.1:{web_port}", 0.2)):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            stop_server(proc)
-            raise RuntimeError(f"rerun server did not start: {' '.join(cmd)}")
-        time.sleep(0.05)
+    try:
+        while not (
+            is_listening(grpc_url, 0.2) and is_listening(f"http://127.0.0.1:{web_port}", 0.2)
+        ):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"rerun server did not start: {' '.join(cmd)}")
+            time.sleep(0.05)
+    except BaseException:  # a signal while waiting, too: no server left behind
+        stop_server(proc)
+        raise
     viewer_url = f"http://127.0.0.1:{web_port}/?url=" + urllib.parse.quote(grpc_url, safe="")
     return proc, grpc_url, viewer_url
 
 
 def stop_server(proc: subprocess.Popen[bytes]) -> None:
+    """Stop a viewer server: SIGTERM, then SIGKILL if it is still there after 5 s."""
     proc.terminate()
     try:
         proc.wait(timeout=5)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait(timeout=5)
+
+
+def close_stream(
+    rec: rr.RecordingStream, server: subprocess.Popen[bytes] | None, timeout_s: float = 5.0
+) -> str | None:
+    """Flush and disconnect ``rec``, then stop ``server``: done in at most about
+    ``timeout_s + 11`` s, whatever the viewer does.
+
+    Rerun 0.41's ``disconnect`` waits, with no timeout, until the gRPC peer has taken the
+    stream's data: a viewer that stops answering (overloaded, suspended) would hang the
+    process's exit for good. So the flush and the disconnect run in a daemon thread; after
+    ``timeout_s`` (plus 1 s) the server is stopped regardless, which severs the connection and
+    frees the thread. The server is stopped even if this call is interrupted.
+
+    Returns:
+        None when the stream was flushed and closed; else why not (the tail of the stream
+        may be lost: training state never is, it is in the checkpoint).
+    """
+    errors: list[str] = []
+
+    def flush_and_disconnect() -> None:
+        try:
+            rec.flush(timeout_sec=timeout_s)
+            rec.disconnect()
+        except Exception as exc:  # a broken sink: reported, never raised at teardown
+            errors.append(f"{type(exc).__name__}: {exc}")
+
+    worker = threading.Thread(target=flush_and_disconnect, name="rerun-close", daemon=True)
+    try:
+        worker.start()
+        worker.join(timeout_s + 1.0)
+    finally:
+        if server is not None:
+            stop_server(server)
+    worker.join(1.0)
+    if worker.is_alive():
+        errors.append(f"the viewer did not take the stream's data within {timeout_s + 1:g} s")
+    return errors[0] if errors else None
 
 
 class SinkUnavailable(RuntimeError):
@@ -190,7 +237,8 @@ def open_sink(
         rec.connect_grpc(grpc_url, default_blueprint=blueprint)
         print(f"Rerun web viewer: {viewer_url}  (gRPC {grpc_url}, loopback only)")
         return Sink(rec, viewer_url=viewer_url, server=server)
-    except Exception as exc:
-        if server is not None:
-            stop_server(server)
+    except BaseException as exc:  # a signal too: the server must not outlive the stream
+        close_stream(rec, server)
+        if not isinstance(exc, Exception):
+            raise
         raise SinkUnavailable(f"{type(exc).__name__}: {exc}") from exc
