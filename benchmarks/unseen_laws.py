@@ -102,6 +102,10 @@ def methods(checkpoints: list[str]) -> dict[str, Callable[[torch.Tensor], torch.
     out["reciprocal_regression_first_order"] = lambda x: baselines.reciprocal_regression(
         x, first_order=True
     )
+    out["attractive_regression"] = baselines.attractive_regression
+    out["attractive_regression_first_order"] = lambda x: baselines.attractive_regression(
+        x, first_order=True
+    )
     out["spectral_precision"] = baselines.spectral_precision
     out["neg_mean_distance"] = baselines.neg_mean_distance
     return out

@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from identifier import motion, motion_reciprocal
+from identifier import motion, motion_attractive, motion_reciprocal
 from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
 from identifier.precision import normalized_scores
 from identifier.precision import spectral_precision as _precision_scores
@@ -275,3 +275,27 @@ def reciprocal_regression(
     x, squeeze = _batched(traj)  # the regression refuses a negative ridge itself
     coef = motion_reciprocal.reciprocal_regression(x, ridge=ridge, first_order=first_order).coef
     return _coupling_scores(coef if signed else coef.abs(), squeeze)
+
+
+def attractive_regression(
+    traj: torch.Tensor, ridge: float = 1e-10, *, first_order: bool = False
+) -> torch.Tensor:
+    """Influence of j on i from the joint solve with ``c_ij = c_ji >= 0`` (attraction only).
+
+    :func:`identifier.motion_attractive.attractive_regression`: the reciprocal regression
+    fitted under the sign every attractive law obeys (formation springs, consensus, spring
+    networks), which on short windows lets the other pairs absorb what a negative, noise-only
+    coefficient would have explained. Scores: the coefficient, normalised by the mean of the
+    ⌈n/2⌉ strongest pairs (non-edges mostly exactly 0).
+
+    Args:
+        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
+        ridge: Tikhonov weight on the normalised joint normal equations.
+        first_order: the next step instead of the acceleration as the target.
+
+    Returns:
+        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
+    """
+    x, squeeze = _batched(traj)
+    coef = motion_attractive.attractive_regression(x, ridge=ridge, first_order=first_order).coef
+    return _coupling_scores(coef, squeeze)

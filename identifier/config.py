@@ -148,13 +148,15 @@ class IdentifierConfig:
     @classmethod
     def motion_aware(cls) -> IdentifierConfig:
         """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
-        any frame spacing; motion evidence (per-robot and reciprocal acceleration regressions,
+        any frame spacing; motion evidence (per-robot, reciprocal and attractive regressions,
         learned local messages), the spectral-precision and distance statistics, a pair network,
         Algorithm 1 and the pairwise calibration φ(w, Y)."""
         return cls(
             encoder=EncoderConfig(
                 kind="motion",
-                motion=MotionConfig(reciprocal=True, global_ridge=1e-10, correction_bound=4.0),
+                motion=MotionConfig(
+                    reciprocal=True, attractive=True, global_ridge=1e-10, correction_bound=4.0
+                ),
             ),
             features=FeaturesConfig(distance_power=None),
             solver=SolverConfig(iterations=300, grad_iterations=20),

@@ -54,6 +54,10 @@ class MotionConfig:
     """Also feed the reciprocal regressions (every robot's equation solved jointly with
     ``c_ij = c_ji``, :mod:`identifier.motion_reciprocal`) and take the fixed prior from the
     reciprocal acceleration regression; needs ``use_global``. False: the first checkpoints."""
+    attractive: bool = False
+    """Also feed the attractive reciprocal regressions (the joint solve with ``c_ij = c_ji >= 0``,
+    :mod:`identifier.motion_attractive`) and take the fixed prior from the attractive
+    acceleration regression; needs ``reciprocal``. False: the checkpoints before it."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
     correction_bound: float = 0.0
@@ -87,7 +91,14 @@ class MotionConfig:
                 f"motion.prior_weight = {weight} does nothing with use_global = False; set "
                 "prior_weight = 0"
             )
-        for name in ("use_global", "use_local", "use_precision", "use_distance", "reciprocal"):
+        for name in (
+            "use_global",
+            "use_local",
+            "use_precision",
+            "use_distance",
+            "reciprocal",
+            "attractive",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")
         if not (self.use_global or self.use_local or self.use_precision or self.use_distance):
@@ -99,6 +110,11 @@ class MotionConfig:
             raise ValueError(
                 "motion.reciprocal = True needs use_global = True (the reciprocal regressions "
                 "are global regressions), got use_global = False"
+            )
+        if self.attractive and not self.reciprocal:
+            raise ValueError(
+                "motion.attractive = True needs reciprocal = True (it is the reciprocal "
+                "regression under a sign constraint), got reciprocal = False"
             )
         if self.basis > 0 and not self.use_local:
             raise ValueError(

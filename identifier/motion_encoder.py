@@ -39,6 +39,7 @@ from identifier.motion import (
     standardize_positions,
     velocity_regression,
 )
+from identifier.motion_attractive import attractive_regression
 from identifier.motion_config import MotionConfig
 from identifier.motion_local import MessageBasis, local_regression, nearest, scatter_pairs
 from identifier.motion_pairs import CONTEXT, PairNetwork
@@ -53,6 +54,9 @@ PRIOR_CHANNEL = CONTEXT + 4
 
 RECIPROCAL_CHANNEL = CONTEXT + 6
 """Feature channel of the reciprocal acceleration regression's slog(t_ij) (``reciprocal``)."""
+
+ATTRACTIVE_CHANNEL = CONTEXT + 8
+"""Feature channel of the attractive acceleration regression's slog(t_ij) (``attractive``)."""
 
 DISTANCE_FRAMES = 256
 """Window-mean and minimum distances are taken over at most this many frames (evenly spaced)."""
@@ -81,6 +85,8 @@ def pair_feature_count(cfg: MotionConfig) -> int:
         width += 6  # acceleration and velocity regressions, each symmetrised, + pooled
     if cfg.reciprocal:
         width += 2  # the reciprocal acceleration and velocity regressions (symmetric)
+    if cfg.attractive:
+        width += 2  # the same under c_ij >= 0
     if cfg.use_local:
         messages = cfg.basis if cfg.basis > 0 else 2
         width += 2 * messages + 1  # t-statistics symmetrised + candidate count
@@ -96,7 +102,8 @@ def _global_features(
 ) -> tuple[list[torch.Tensor], torch.Tensor]:
     """(B, n, d, s) float64 standardised windows -> the global regressions' pair features
     (per-robot t-statistics symmetrised, their pooled evidence t_ij + t_ji and, with
-    ``cfg.reciprocal``, the reciprocal regressions' t-statistics), in ``dtype``, and the
+    ``cfg.reciprocal``, the reciprocal regressions' t-statistics, and with ``cfg.attractive``
+    those of the attractive ones), in ``dtype``, and the
     acceleration regression's mean R² (B,)."""
     fit = acceleration_regression(x64, ridge=cfg.global_ridge)
     vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
@@ -106,6 +113,10 @@ def _global_features(
     if cfg.reciprocal:
         acc = reciprocal_regression(x64, ridge=cfg.global_ridge).tstat
         vel = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True).tstat
+        parts.append(_slog(torch.stack((acc, vel), dim=-1).to(dtype)))
+    if cfg.attractive:
+        acc = attractive_regression(x64, ridge=cfg.global_ridge).tstat
+        vel = attractive_regression(x64, ridge=cfg.global_ridge, first_order=True).tstat
         parts.append(_slog(torch.stack((acc, vel), dim=-1).to(dtype)))
     return parts, fit.r2.mean(-1).to(dtype)
 
@@ -143,13 +154,16 @@ class MotionEncoder(nn.Module):
     def prior(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) features -> (B, n, n) fixed logits: ``prior_weight`` × the acceleration
         regression's pooled evidence ``slog(t_ij + t_ji)``, or with ``reciprocal`` the reciprocal
-        regression's ``slog(t_ij)`` (0 without the global regressions).
+        regression's ``slog(t_ij)``, or with ``attractive`` the attractive one's (0 without the
+        global regressions).
 
         Not learned: the pair network learns corrections on top of it, so where a window is
         unlike the training mix the identifier falls back to the regression's ranking."""
         if not self.cfg.use_global or self.cfg.prior_weight == 0:
             return feats.new_zeros(feats.shape[:-1])
-        channel = RECIPROCAL_CHANNEL if self.cfg.reciprocal else PRIOR_CHANNEL
+        channel = PRIOR_CHANNEL
+        if self.cfg.reciprocal:
+            channel = ATTRACTIVE_CHANNEL if self.cfg.attractive else RECIPROCAL_CHANNEL
         return self.cfg.prior_weight * feats[..., channel]
 
     def features(self, x: torch.Tensor, exact: torch.Tensor | None = None) -> torch.Tensor:

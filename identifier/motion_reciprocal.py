@@ -32,7 +32,7 @@ import torch
 
 from identifier.motion import Regression, finite_differences
 
-__all__ = ["reciprocal_regression"]
+__all__ = ["reciprocal_fit", "reciprocal_regression"]
 
 
 def _centre_axes(a: torch.Tensor) -> torch.Tensor:
@@ -132,6 +132,13 @@ def reciprocal_regression(
         (position unit); t-statistics unit-free and frame-spacing-free; ``r2`` of the centred
         targets.
     """
+    return reciprocal_fit(x, ridge=ridge, first_order=first_order)[0]
+
+
+def reciprocal_fit(
+    x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False
+) -> tuple[Regression, torch.Tensor]:
+    """:func:`reciprocal_regression` and its coefficients' standard errors (B, n, n)."""
     if x.dim() != 4 or x.shape[1] < 2:
         raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
     if not ridge >= 0:
@@ -160,6 +167,6 @@ def reciprocal_regression(
     # only) keeps finite, ordered t-statistics instead of coef / 0
     floor = 1e-12 * target_sq.sum(-1) / (n * frames * x.shape[3]) + tiny
     sigma2 = torch.maximum(rss.sum(-1) / dof, floor)
-    tstat = coef / (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
+    se = (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
     r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)
-    return Regression(coef, tstat, (rss / (frames * x.shape[3])).sqrt(), r2)
+    return Regression(coef, coef / se, (rss / (frames * x.shape[3])).sqrt(), r2), se

@@ -60,6 +60,8 @@ def default_params(protocol: str) -> dict[str, dict[str, Any]]:
         "acceleration_regression_first_order": {"ridge": 1e-6, "signed": True},
         "reciprocal_regression": {"ridge": 1e-10, "signed": True},
         "reciprocal_regression_first_order": {"ridge": 1e-10, "signed": True},
+        "attractive_regression": {"ridge": 1e-10},
+        "attractive_regression_first_order": {"ridge": 1e-10},
         "spectral_precision_thresholded": {"threshold": 0.5},
     }
 
@@ -101,6 +103,12 @@ def baseline_methods(
         ),
         "reciprocal_regression_first_order": lambda x: baselines.reciprocal_regression(
             x.double(), **prm["reciprocal_regression_first_order"], first_order=True
+        ),
+        "attractive_regression": lambda x: baselines.attractive_regression(
+            x.double(), **prm["attractive_regression"]
+        ),
+        "attractive_regression_first_order": lambda x: baselines.attractive_regression(
+            x.double(), **prm["attractive_regression_first_order"], first_order=True
         ),
         "spectral_precision": baselines.spectral_precision,
         "spectral_precision_thresholded": lambda x: baselines.spectral_precision(

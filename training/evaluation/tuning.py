@@ -45,6 +45,8 @@ GRIDS: dict[str, dict[str, tuple[Any, ...]]] = {
         "ridge": (1e-10, 1e-8, 1e-6, 1e-4),
         "signed": (True, False),
     },
+    "attractive_regression": {"ridge": (1e-10, 1e-8, 1e-6, 1e-4)},
+    "attractive_regression_first_order": {"ridge": (1e-10, 1e-8, 1e-6, 1e-4)},
     "spectral_precision_thresholded": {"threshold": (0.3, 0.5, 0.7)},
 }
 """The values tried for each baseline's free parameters (the full product)."""
