@@ -6,10 +6,10 @@ the first-wave model measured in the same run.
 
 For every team size n and window length d (random-walk positions, one window per call, no
 gradient, one torch thread, process CPU time on CPU): the per-robot acceleration regression,
-the reciprocal regression (both of the motion encoder's fixed statistics, acceleration and
-first order), the whole motion model (`checkpoints/motion.pt`, solver included) and the
-first-wave flocking model (`checkpoints/flocking.pt`) — the baseline every other column is a
-ratio of. Writes a markdown table (default ``benchmarks/results/motion_cost.md``).
+the reciprocal and the attractive regressions (the motion encoder's fixed statistics, each
+acceleration and first order), the whole motion model (`checkpoints/motion.pt`, solver
+included) and the first-wave flocking model (`checkpoints/flocking.pt`) — the baseline every
+other column is a ratio of. Writes a markdown table (default ``benchmarks/results/motion_cost.md``).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from solver import best
 
 from identifier import GraphIdentifier
 from identifier.motion import acceleration_regression, velocity_regression
+from identifier.motion_attractive import attractive_regression
 from identifier.motion_reciprocal import reciprocal_regression
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +46,10 @@ def _blocks(
         "reciprocal regressions": lambda: (
             reciprocal_regression(x),
             reciprocal_regression(x, first_order=True),
+        ),
+        "attractive regressions": lambda: (
+            attractive_regression(x),
+            attractive_regression(x, first_order=True),
         ),
         "motion model": lambda: motion(x),
     }

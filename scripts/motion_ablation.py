@@ -47,8 +47,13 @@ VARIANTS: dict[str, dict[str, object]] = {
         "use_global": False,
         "prior_weight": 0.0,
         "reciprocal": False,
+        "attractive": False,
     },
-    "− reciprocal regressions (prior from the per-robot ones)": {"reciprocal": False},
+    "− attractive regressions (prior from the reciprocal one)": {"attractive": False},
+    "− reciprocal and attractive regressions (prior from the per-robot ones)": {
+        "reciprocal": False,
+        "attractive": False,
+    },
     "− fixed prior (learned combination only)": {"prior_weight": 0.0},
     "− local regression": {"use_local": False, "basis": 0},
     "− spectral precision": {"use_precision": False},
@@ -124,6 +129,7 @@ def main() -> None:
     scorers: dict[str, Score] = {
         "acceleration_regression (alone)": baselines.acceleration_regression,
         "reciprocal_regression (alone)": lambda x: baselines.reciprocal_regression(x.double()),
+        "attractive_regression (alone)": lambda x: baselines.attractive_regression(x.double()),
         "spectral_precision (alone)": baselines.spectral_precision,
         "neg_mean_distance (alone)": baselines.neg_mean_distance,
     }

@@ -10,9 +10,9 @@ import torch
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import save_checkpoint
 from identifier.motion import standardize_positions
+from identifier.motion_attractive import attractive_regression
 from identifier.motion_config import MotionConfig
 from identifier.motion_encoder import pair_feature_count
-from identifier.motion_reciprocal import reciprocal_regression
 
 
 def _model(**motion: object) -> GraphIdentifier:
@@ -137,6 +137,8 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
             {"use_global": False, "prior_weight": 0.0, "reciprocal": True},
             "motion.reciprocal = True needs use_global = True",
         ),
+        ({"attractive": 1}, "motion.attractive must be a bool, got 1"),
+        ({"attractive": True}, "motion.attractive = True needs reciprocal = True"),
         ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
         ({"use_global": False}, "motion.prior_weight = 1.0 does nothing with use_global = False"),
         (
@@ -151,15 +153,15 @@ def test_motion_config_validates(kwargs: dict, message: str) -> None:
         MotionConfig(**kwargs)
 
 
-def test_prior_is_the_reciprocal_regressions_evidence() -> None:
-    """The motion preset's fixed prior is slog(t) of the reciprocal acceleration regression,
+def test_prior_is_the_attractive_regressions_evidence() -> None:
+    """The motion preset's fixed prior is slog(t) of the attractive acceleration regression,
     computed in float64 from the caller's positions even when the model runs in float32."""
     model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
-    assert model.config.encoder.motion.reciprocal
+    assert model.config.encoder.motion.reciprocal and model.config.encoder.motion.attractive
     x = _windows(2, 7, 60)
     enc = model.encoder
     feats = enc.features(x.float(), exact=x)
-    t = reciprocal_regression(standardize_positions(x), ridge=1e-10).tstat
+    t = attractive_regression(standardize_positions(x), ridge=1e-10).tstat
     want = (torch.sign(t) * torch.log1p(t.abs())).float() * (1 - torch.eye(7))
     assert torch.allclose(enc.prior(feats), want, rtol=1e-5, atol=1e-5)
     assert feats.shape[-1] == pair_feature_count(model.config.encoder.motion)

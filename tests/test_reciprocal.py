@@ -12,10 +12,13 @@ from identifier.motion_reciprocal import reciprocal_regression
 from tests.test_motion import consensus_trajectory
 
 
-def _brute_force(x: torch.Tensor, first_order: bool) -> tuple[torch.Tensor, torch.Tensor]:
-    """The same least squares written out: one stacked design over every robot's equation,
-    columns = the n(n + 1)/2 unique coefficients, each robot's own velocity and its per-axis
-    intercepts; solved by lstsq. Returns coef (n, n) and t-statistics (n, n)."""
+def stacked_design(
+    x: torch.Tensor, first_order: bool
+) -> tuple[torch.Tensor, torch.Tensor, list[tuple[int, int]]]:
+    """The joint least squares written out for one window x (1, n, d, s): one stacked design
+    over every robot's equation, columns = the n(n + 1)/2 unique coefficients (``pairs``, in
+    this order), each robot's own velocity and its per-axis intercepts. Returns (design,
+    targets, pairs)."""
     if first_order:
         pos, target, vel = x[0, :, :-1], x[0, :, 1:] - x[0, :, :-1], None
     else:
@@ -38,6 +41,13 @@ def _brute_force(x: torch.Tensor, first_order: bool) -> tuple[torch.Tensor, torc
             base += n
         for axis in range(s):
             design[i * t * s + axis * t : i * t * s + (axis + 1) * t, base + i * s + axis] = 1.0
+    return design, ys, pairs
+
+
+def _brute_force(x: torch.Tensor, first_order: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`stacked_design` solved by lstsq. Returns coef (n, n) and t-statistics (n, n)."""
+    design, ys, pairs = stacked_design(x, first_order)
+    n, cols = x.shape[1], design.shape[1]
     sol = torch.linalg.lstsq(design, ys.unsqueeze(-1)).solution.squeeze(-1)
     rss = (ys - design @ sol).pow(2).sum()
     cov = torch.linalg.inv(design.T @ design) * rss / (design.shape[0] - cols)
