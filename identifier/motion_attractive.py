@@ -87,10 +87,11 @@ def attractive_regression(
     for it in range(iterations):
         new = project(ahead - step * _gradient(ahead, gram, rhs, u_tilde))
         nxt = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * momentum * momentum))
-        # adaptive restart: drop the momentum where it points uphill
+        # adaptive restart: where the momentum points uphill, drop it (a plain step next)
         uphill = ((ahead - new) * (new - coef)).sum((1, 2), keepdim=True) > 0
+        push = torch.where(uphill, torch.zeros_like(nxt), (momentum - 1.0) / nxt)
         nxt = torch.where(uphill, torch.ones_like(nxt), nxt)
-        ahead = new + (momentum - 1.0) / nxt * (new - coef)
+        ahead = new + push * (new - coef)
         moved, coef, momentum = (new - coef).abs().amax((1, 2)), new, nxt
         if it % 25 == 24 and bool((moved <= tol * coef.abs().amax((1, 2))).all()):
             break
