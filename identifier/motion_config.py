@@ -57,7 +57,7 @@ class MotionConfig:
     attractive: bool = False
     """Also feed the attractive reciprocal regressions (the joint solve with ``c_ij = c_ji >= 0``,
     :mod:`identifier.motion_attractive`) and take the fixed prior from the attractive
-    acceleration regression; needs ``reciprocal``. False: the checkpoints before it."""
+    acceleration regression; needs ``use_global``. False: the checkpoints before it."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
     correction_bound: float = 0.0
@@ -111,10 +111,10 @@ class MotionConfig:
                 "motion.reciprocal = True needs use_global = True (the reciprocal regressions "
                 "are global regressions), got use_global = False"
             )
-        if self.attractive and not self.reciprocal:
+        if self.attractive and not self.use_global:
             raise ValueError(
-                "motion.attractive = True needs reciprocal = True (it is the reciprocal "
-                "regression under a sign constraint), got reciprocal = False"
+                "motion.attractive = True needs use_global = True (the attractive regressions "
+                "are global regressions), got use_global = False"
             )
         if self.basis > 0 and not self.use_local:
             raise ValueError(

@@ -56,7 +56,8 @@ RECIPROCAL_CHANNEL = CONTEXT + 6
 """Feature channel of the reciprocal acceleration regression's slog(t_ij) (``reciprocal``)."""
 
 ATTRACTIVE_CHANNEL = CONTEXT + 8
-"""Feature channel of the attractive acceleration regression's slog(t_ij) (``attractive``)."""
+"""Feature channel of the attractive acceleration regression's slog(t_ij) (``attractive``,
+with ``reciprocal``; two channels earlier without it)."""
 
 DISTANCE_FRAMES = 256
 """Window-mean and minimum distances are taken over at most this many frames (evenly spaced)."""
@@ -161,9 +162,9 @@ class MotionEncoder(nn.Module):
         unlike the training mix the identifier falls back to the regression's ranking."""
         if not self.cfg.use_global or self.cfg.prior_weight == 0:
             return feats.new_zeros(feats.shape[:-1])
-        channel = PRIOR_CHANNEL
-        if self.cfg.reciprocal:
-            channel = ATTRACTIVE_CHANNEL if self.cfg.attractive else RECIPROCAL_CHANNEL
+        channel = RECIPROCAL_CHANNEL if self.cfg.reciprocal else PRIOR_CHANNEL
+        if self.cfg.attractive:
+            channel = ATTRACTIVE_CHANNEL if self.cfg.reciprocal else ATTRACTIVE_CHANNEL - 2
         return self.cfg.prior_weight * feats[..., channel]
 
     def features(self, x: torch.Tensor, exact: torch.Tensor | None = None) -> torch.Tensor:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import pytest
@@ -138,7 +139,10 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
             "motion.reciprocal = True needs use_global = True",
         ),
         ({"attractive": 1}, "motion.attractive must be a bool, got 1"),
-        ({"attractive": True}, "motion.attractive = True needs reciprocal = True"),
+        (
+            {"use_global": False, "prior_weight": 0.0, "attractive": True},
+            "motion.attractive = True needs use_global = True",
+        ),
         ({"use_local": False}, "motion.basis = 1 does nothing with use_local = False"),
         ({"use_global": False}, "motion.prior_weight = 1.0 does nothing with use_global = False"),
         (
@@ -153,11 +157,15 @@ def test_motion_config_validates(kwargs: dict, message: str) -> None:
         MotionConfig(**kwargs)
 
 
-def test_prior_is_the_attractive_regressions_evidence() -> None:
+@pytest.mark.parametrize("reciprocal", [True, False])
+def test_prior_is_the_attractive_regressions_evidence(reciprocal: bool) -> None:
     """The motion preset's fixed prior is slog(t) of the attractive acceleration regression,
-    computed in float64 from the caller's positions even when the model runs in float32."""
-    model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
-    assert model.config.encoder.motion.reciprocal and model.config.encoder.motion.attractive
+    computed in float64 from the caller's positions even when the model runs in float32 (and
+    found in its channel with or without the reciprocal block before it)."""
+    preset = IdentifierConfig.motion_aware()
+    assert preset.encoder.motion.reciprocal and preset.encoder.motion.attractive
+    motion = dataclasses.replace(preset.encoder.motion, reciprocal=reciprocal)
+    model = GraphIdentifier(preset.replace(encoder={"motion": motion})).eval()
     x = _windows(2, 7, 60)
     enc = model.encoder
     feats = enc.features(x.float(), exact=x)

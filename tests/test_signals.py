@@ -131,6 +131,33 @@ def test_a_viewer_that_stops_answering_does_not_hang_the_exit(tmp_path: Path) ->
     assert step == max(r["step"] for r in _train_rows(tmp_path / "served"))
 
 
+@pytest.mark.slow
+@pytest.mark.viewer
+def test_a_connected_viewer_that_stops_answering_does_not_hang_the_exit(tmp_path: Path) -> None:
+    """``--rerun connect:URL`` to a viewer that is then suspended: there is no server of ours
+    to stop, so the stream stays stuck; Rerun's own shutdown would wait for it forever, and the
+    entry point ends the process with os._exit and the right status instead."""
+    from training.viewer.sinks import start_loopback_server, stop_server
+
+    server, grpc_url, _ = start_loopback_server(None)
+    try:
+        cmd = _cmd(tmp_path, "connected", "--rerun", f"connect:{grpc_url}")
+        cmd[cmd.index("--steps") + 1] = "100000"
+        proc = _start(cmd)
+        try:
+            _wait_for_step(proc, tmp_path / "connected", 2)
+            psutil.Process(server.pid).suspend()
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=45)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 128 + signal.SIGTERM, err
+        assert "stopped after update" in err, err
+    finally:
+        stop_server(server)  # SIGCONT + SIGTERM: a suspended server stops too
+
+
 def test_offline_training_stops_at_a_signal_and_resumes_exactly(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -10,6 +10,7 @@ import importlib
 import os
 import signal
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -25,8 +26,9 @@ from training.motion.config import MotionTrainConfig
 from training.offline.config import OfflineConfig
 from training.online.config import OnlineConfig
 from training.record.config import RecordConfig
+from training.viewer.sinks import streams_stuck
 
-__all__ = ["JOBS", "SUBCOMMANDS", "Job", "main", "parse"]
+__all__ = ["JOBS", "SUBCOMMANDS", "Job", "entry", "main", "parse"]
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,30 @@ def main(args: Sequence[str] | None = None) -> None:
         sys.exit(1)
 
 
+def entry() -> None:
+    """The ``swarmgraph`` console script and ``python -m training.cli``: :func:`main`, then
+    the exit. If a Rerun stream could not be closed (a ``connect`` viewer that stopped
+    answering), Rerun's own shutdown would wait for it forever: the process then ends with
+    ``os._exit`` and the same status, after flushing stdout and stderr (every file of the run
+    is closed by then; checkpoints are written atomically)."""
+    code = 1
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        raise
+    except BaseException:
+        if streams_stuck():
+            traceback.print_exc()
+        raise
+    finally:
+        if streams_stuck():
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+
+
 def _run(cfg: object) -> None:
     job = next((j for j in JOBS.values() if type(cfg) is j.config), None)
     if job is None:  # pragma: no cover
@@ -121,4 +147,4 @@ def _run(cfg: object) -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    entry()

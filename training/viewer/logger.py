@@ -229,7 +229,8 @@ class RerunLogger:
         rec, self.rec = self.rec, None
         server, self._server = self._server, None
         if rec is not None:
-            failed = close_stream(rec, server, timeout_s=_FLUSH_TIMEOUT_S)
+            failed = close_stream(rec, server, timeout_s=_FLUSH_TIMEOUT_S,
+                                  bounded=self.path is None)  # fmt: skip  # a file: to the end
             if failed is not None:
                 self._disable(failed)
         elif server is not None:

@@ -8,10 +8,12 @@ the viewer has stopped answering.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import pathlib
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -34,6 +36,7 @@ __all__ = [
     "rerun_executable",
     "start_loopback_server",
     "stop_server",
+    "streams_stuck",
 ]
 
 VALID_SPECS = ("save", "save:PATH", "serve", "serve:GRPC_PORT", "connect:URL", "none")
@@ -146,26 +149,55 @@ def start_loopback_server(
 
 
 def stop_server(proc: subprocess.Popen[bytes]) -> None:
-    """Stop a viewer server: SIGTERM, then SIGKILL if it is still there after 5 s."""
+    """Stop a viewer server: SIGTERM (and SIGCONT, so a suspended server acts on it), then
+    SIGKILL if it is still there after 5 s or if a signal interrupts the wait."""
     proc.terminate()
+    with contextlib.suppress(OSError):
+        proc.send_signal(signal.SIGCONT)
     try:
         proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
+    except BaseException as exc:
         proc.kill()
         proc.wait(timeout=5)
+        if not isinstance(exc, subprocess.TimeoutExpired):
+            raise
+
+
+_STUCK: list[threading.Thread] = []
+"""Teardowns that never finished (a ``connect`` viewer that stopped answering, no server of
+ours to stop): their streams would hang the interpreter's exit (see :func:`streams_stuck`)."""
+
+
+def streams_stuck() -> bool:
+    """True if a stream could not be closed: Rerun would block this process's exit on it for
+    good (its atexit flush and its stream's finaliser wait without a timeout), so the process
+    entry point ends with ``os._exit`` instead (``training.cli.entry``)."""
+    return any(t.is_alive() for t in _STUCK)
 
 
 def close_stream(
-    rec: rr.RecordingStream, server: subprocess.Popen[bytes] | None, timeout_s: float = 5.0
+    rec: rr.RecordingStream,
+    server: subprocess.Popen[bytes] | None,
+    timeout_s: float = 5.0,
+    *,
+    bounded: bool = True,
 ) -> str | None:
     """Flush and disconnect ``rec``, then stop ``server``: done in at most about
-    ``timeout_s + 11`` s, whatever the viewer does.
+    ``timeout_s + 12`` s, whatever the viewer does.
 
-    Rerun 0.41's ``disconnect`` waits, with no timeout, until the gRPC peer has taken the
-    stream's data: a viewer that stops answering (overloaded, suspended) would hang the
-    process's exit for good. So the flush and the disconnect run in a daemon thread; after
+    Rerun 0.41's flush and ``disconnect`` wait, with no timeout that holds, until the gRPC peer
+    has taken the stream's data: a viewer that stops answering (overloaded, suspended) would
+    hang the process for good. So the flush and the disconnect run in a daemon thread; after
     ``timeout_s`` (plus 1 s) the server is stopped regardless, which severs the connection and
-    frees the thread. The server is stopped even if this call is interrupted.
+    frees the thread. The server is stopped even if this call is interrupted. A ``connect``
+    stream has no server of ours: if it is still stuck, :func:`streams_stuck` says so.
+
+    Args:
+        rec: the stream.
+        server: the ``serve`` sink's server, or None.
+        timeout_s: how long the viewer gets to take the data.
+        bounded: False for a file sink: nothing to wait for but the disk, so the flush and the
+            disconnect run here, to the end (a recording is never cut short).
 
     Returns:
         None when the stream was flushed and closed; else why not (the tail of the stream
@@ -175,11 +207,14 @@ def close_stream(
 
     def flush_and_disconnect() -> None:
         try:
-            rec.flush(timeout_sec=timeout_s)
+            rec.flush(timeout_sec=timeout_s if bounded else 1e38)
             rec.disconnect()
         except Exception as exc:  # a broken sink: reported, never raised at teardown
             errors.append(f"{type(exc).__name__}: {exc}")
 
+    if not bounded:
+        flush_and_disconnect()
+        return errors[0] if errors else None
     worker = threading.Thread(target=flush_and_disconnect, name="rerun-close", daemon=True)
     try:
         worker.start()
@@ -189,6 +224,7 @@ def close_stream(
             stop_server(server)
     worker.join(1.0)
     if worker.is_alive():
+        _STUCK.append(worker)
         errors.append(f"the viewer did not take the stream's data within {timeout_s + 1:g} s")
     return errors[0] if errors else None
 
