@@ -97,3 +97,15 @@ def test_attractive_baseline_ranks_the_consensus_graph() -> None:
     assert scores.shape == (n, n) and torch.equal(scores, scores.T)
     assert bool((scores >= 0).all()) and float(scores.diagonal().abs().max()) == 0.0
     assert float(metrics.auroc(scores, torch.from_numpy(adj))) == 1.0
+
+
+def test_default_settings_converge_on_a_short_consensus_window() -> None:
+    """At the default iteration cap and tolerance the fit is the converged one (to 1e-5 of the
+    largest coefficient): the cap is not what ends it on a window like the training mix's."""
+    rng = np.random.default_rng(3)
+    n = 12
+    adj = np.triu((rng.random((n, n)) < 0.3).astype(float), 1)
+    x = torch.from_numpy(consensus_trajectory(adj + adj.T, 200, rng))[None]
+    default = attractive_regression(x).coef
+    converged = attractive_regression(x, iterations=50000, tol=1e-14).coef
+    assert float((default - converged).abs().max()) <= 1e-5 * float(converged.abs().max())
