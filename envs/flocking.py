@@ -193,6 +193,7 @@ class FlockingEnv(NormalizedIO, SwarmEnv):
             cfg.n_neighbors,
             self._obs_low,
             self._obs_high,
+            self._seeds,
         )
         for arr in (pos, vel, act):
             arr.setflags(write=False)

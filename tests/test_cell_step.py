@@ -4,6 +4,7 @@ graph only on request."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -65,15 +66,50 @@ def test_cell_step_equals_the_edge_list_kernels(k: int) -> None:
         act = kernels_actions.flocking_step_actions(
             state[:, :2].copy(), vel, idx, geo, law, CFG.max_accel
         )
-        own = np.zeros_like(state)
-        got = kernels_cells.flocking_cell_step(state, own, params, law, CFG.max_accel, k, low, high)
-        assert np.array_equal(own, state)
-        assert np.array_equal(got[0], state[:, :2]) and np.array_equal(got[1], vel)
-        assert got[2].tobytes() == obs.tobytes()
-        assert got[3].tobytes() == rew.tobytes()
-        assert got[4].tobytes() == act.tobytes()
+        for seeds in _seed_hints(n, k, idx[:2]):  # the hint prunes, it never changes a bit
+            own = np.zeros_like(state)
+            got = kernels_cells.flocking_cell_step(
+                state, own, params, law, CFG.max_accel, k, low, high, seeds
+            )
+            assert np.array_equal(own, state)
+            assert np.array_equal(got[0], state[:, :2]) and np.array_equal(got[1], vel)
+            assert got[2].tobytes() == obs.tobytes()
+            assert got[3].tobytes() == rew.tobytes()
+            assert got[4].tobytes() == act.tobytes()
+            assert np.array_equal(seeds, _k_nearest(idx[:2], geo[3], n, k))
         edges = max(edges, idx.shape[1] / n)
     assert edges > 20  # some layout has a dense graph: the sums are long
+
+
+def _k_nearest(ij: np.ndarray, dist: np.ndarray, n: int, k: int) -> np.ndarray:
+    """(n, k) each robot's k nearest graph neighbours by (distance, index), -1 past its degree."""
+    out = np.full((n, k), -1, dtype=np.intp)
+    for r in range(n):
+        mine = np.flatnonzero((ij[0] == r) | (ij[1] == r))
+        other = ij[0, mine] + ij[1, mine] - r
+        order = np.lexsort((other, dist[mine]))[: min(k, n - 1)]
+        out[r, : order.size] = other[order]
+    return out
+
+
+def _seed_hints(n: int, k: int, ij: np.ndarray) -> Iterator[np.ndarray]:
+    """Hints for the slot search, each used (and overwritten) by one step: none, the exact
+    answer (filled in by the step before: the bound is tight, ties sit on it), stale ones
+    (another robot's answer), and garbage (out of range, the robot itself, repeats)."""
+    seeds = np.full((n, k), -1, dtype=np.intp)
+    yield seeds
+    yield seeds  # now the exact k nearest, written by the previous step
+    stale = np.roll(seeds, 1, axis=0)
+    yield stale
+    rng = np.random.default_rng(n)
+    junk = rng.integers(-2, n + 2, size=(n, k))
+    junk[:, 0] = np.arange(n)  # the robot itself
+    if k > 1:
+        junk[::2, 1] = junk[::2, 0]  # a repeat
+    yield junk.astype(np.intp)
+    near = np.zeros((n, k), dtype=np.intp)  # real neighbours, but maybe fewer than k distinct
+    near[ij[0], 0], near[ij[1], 0] = ij[1], ij[0]
+    yield near
 
 
 def test_the_cell_step_builds_the_graph_only_on_request() -> None:
