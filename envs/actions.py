@@ -56,7 +56,7 @@ class PackedActions(dict[str, F32]):
             raise ValueError(f"array must be a C-contiguous (n, 2) float32 array, got {array!r}")
         if units not in ("accel", "fraction"):
             raise ValueError(f"units must be 'accel' or 'fraction', got {units!r}")
-        super().__init__(zip(agents, list(array), strict=False))
+        super().__init__(zip(agents, array, strict=False))  # the rows are views
         self.array: F32 | None = array if len(self) == len(array) else None
         self.units: Units = units
 

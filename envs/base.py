@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from typing_extensions import override
 
-from envs import kernels_actions
 from envs.actions import (
     PackedActions,
     accelerations,
@@ -213,13 +212,12 @@ class SwarmEnv(GroundTruth, ParallelEnv[str, F32, F32], EzPickle):
         if world is None:
             raise RuntimeError("call reset() before step()")
         check_step(actions, self.agents, self._cycles)  # a dict, and an episode still running
-        forces = world.robot_forces() if self._config.process_noise_std == 0 else None
-        packed = packed_accel(actions, self.possible_agents)
-        if forces is not None and packed is not None:
+        cfg = self._config
+        packed = packed_accel(actions, self.possible_agents) if cfg.process_noise_std == 0 else None
+        if packed is not None:
             # Packed actions, no noise: clip and scale into the force buffer in one compiled
             # pass (the same bits as _parse_actions, then World.step's multiply).
-            cfg = self._config
-            if not kernels_actions.forces_from_f32(packed, cfg.max_accel, cfg.robot_mass, forces):
+            if not world.write_accel(packed, cfg.max_accel):
                 check_accel(packed.astype(np.float64), self.possible_agents, cfg.max_accel)
             self._cycles += 1  # the new state's step index: faults are scheduled by it
             obs, rew_arr = self._advance(world.advance())

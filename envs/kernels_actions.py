@@ -22,6 +22,7 @@ __all__ = [
     "flocking_actions",
     "flocking_step_actions",
     "forces_from_f32",
+    "forces_into_rows",
     "law_coef",
     "widen_finite_clip",
 ]
@@ -179,17 +180,25 @@ def forces_from_f32(arr: F32, bound: float, mass: float, out: F64) -> bool:
     The float64 widening, clip and product of :func:`widen_finite_clip` then ``mass * accel``
     (same bits); returns False, leaving ``out`` untouched, if an entry is not finite.
     """
+    return forces_into_rows(arr, bound, mass, out, np.arange(arr.shape[0]))
+
+
+@_jit
+def forces_into_rows(arr: F32, bound: float, mass: float, out: F64, rows: IdxArray) -> bool:
+    """:func:`forces_from_f32` into rows ``rows[r]`` of ``out``: robot r's force goes to row
+    ``rows[r]`` (a physics buffer in another order); False, ``out`` untouched, if not finite."""
     n = arr.shape[0]
     for r in range(n):
         for c in range(2):
             if not math.isfinite(arr[r, c]):
                 return False
     for r in range(n):
+        row = rows[r]
         for c in range(2):
             v = float(arr[r, c])
             if v > bound:
                 v = bound
             if v < -bound:
                 v = -bound
-            out[r, c] = mass * v
+            out[row, c] = mass * v
     return True

@@ -20,6 +20,7 @@ import pymunk
 import pymunk.batch as pmb
 from numpy.typing import NDArray
 
+from envs import kernels_actions
 from envs.config import SwarmConfig
 
 __all__ = ["HASH_CELL_RADII", "World", "z_order"]
@@ -92,6 +93,7 @@ class World:
         self._rows = np.zeros(0, dtype=np.intp)
         self._robot_rows = np.zeros(0, dtype=np.intp)
         self._robot_of_row = np.zeros(0, dtype=np.intp)
+        self._row_of_robot = np.zeros(0, dtype=np.intp)
         self._row_ids = np.zeros(0, dtype=np.uintp)
         self._row_id_bytes = b""
         self._identity = False  # buffer rows 0..n-1 hold robots 0..n-1 (slices, no gathers)
@@ -118,6 +120,8 @@ class World:
         self._rows = np.where(hit, self._id_order[loc], -1)
         self._robot_rows = np.flatnonzero(self._rows >= 0)  # buffer rows holding robots
         self._robot_of_row = self._rows[self._robot_rows]  # ... and the robot in each
+        self._row_of_robot = np.empty(self.n, dtype=np.intp)
+        self._row_of_robot[self._robot_of_row] = self._robot_rows  # and back
         self._row_ids = ids.copy()
         self._row_id_bytes = ids.tobytes()
         ident = np.arange(self.n)
@@ -163,13 +167,14 @@ class World:
             forces[self._robot_rows] = self.config.robot_mass * accel[self._robot_of_row]
         return self.advance()
 
-    def robot_forces(self) -> NDArray[np.float64] | None:
-        """(n, 2) view of the force buffer's robot rows (N), when they are rows 0..n-1 in order.
-
-        Writing it and calling :meth:`advance` is :meth:`step`; None when the buffer rows are
-        not in robot order (use :meth:`step`).
-        """
-        return self._forces.reshape(-1, 2)[: self.n] if self._identity else None
+    def write_accel(self, accel: NDArray[np.float32], bound: float) -> bool:
+        """Write ``mass * clip(accel, ±bound)`` for (n, 2) float32 m/s² ``accel`` into the
+        force buffer (each robot's row, in one compiled pass); False, nothing written, if an
+        entry is not finite. Then :meth:`advance` is :meth:`step` of the float64 widening."""
+        forces = self._forces.reshape(-1, 2)
+        return kernels_actions.forces_into_rows(
+            accel, bound, self.config.robot_mass, forces, self._row_of_robot
+        )
 
     def advance(self) -> NDArray[np.float64]:
         """Advance ``dt`` with the forces in the force buffer; return the state, as :meth:`read`."""

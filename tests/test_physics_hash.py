@@ -62,3 +62,21 @@ def test_hashed_world_adds_bodies_in_z_order_and_still_maps_rows_to_robots() -> 
         np.testing.assert_array_equal(state[i, 2:], tuple(body.velocity))
     near = np.linalg.norm(np.diff(pos[order], axis=0), axis=1).mean()
     assert near < 0.5 * np.linalg.norm(np.diff(pos, axis=0), axis=1).mean()  # local in memory
+
+
+@pytest.mark.parametrize("threshold", [0, 10**9])  # bodies in Z-order, and in robot order
+def test_packed_force_write_equals_step_whatever_the_body_order(threshold: int) -> None:
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(-3, 3, size=(200, 2))
+    cfg = envs.FlockingConfig(physics_hash_threshold=threshold)
+    accel = rng.normal(scale=cfg.max_accel, size=(5, 200, 2)).astype(np.float32)  # some clipped
+    stepped, written = World(pos, cfg), World(pos, cfg)
+    for a in accel:
+        want = stepped.step(np.clip(a.astype(np.float64), -cfg.max_accel, cfg.max_accel))
+        assert written.write_accel(a, cfg.max_accel)
+        assert written.advance().tobytes() == want.tobytes()
+    bad = accel[0].copy()
+    bad[7, 1] = np.inf
+    before = written._forces.copy()
+    assert not written.write_accel(bad, cfg.max_accel)  # refused, nothing written
+    assert np.array_equal(written._forces, before)
