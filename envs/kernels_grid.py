@@ -51,21 +51,58 @@ def _bucket(x: F64, y: F64, cell: float) -> tuple[IdxArray, IdxArray, IdxArray, 
 
 @_jit
 def _block(c: int, order: IdxArray, start: IdxArray, width: int, x: F64, y: F64,
-           cand: IdxArray, cx: F64, cy: F64) -> int:  # fmt: skip
+           cand: IdxArray, cx: F64, cy: F64, tmp: IdxArray, runs: IdxArray) -> int:  # fmt: skip
     """The robots of cell ``c``'s 3 × 3 block, sorted, into ``cand`` (coordinates into ``cx,
-    cy``); their count."""
-    m = 0
+    cy``); their count. Each cell's robots are sorted already, so the nine runs are merged
+    pairwise (``tmp``: scratch as long as ``cand``, ``runs``: (10,) scratch)."""
+    m, nr = 0, 0
+    runs[0] = 0
     for ox in range(-1, 2):
         for oy in range(-1, 2):
             d = c + ox * width + oy
             for s in range(start[d], start[d + 1]):
                 cand[m] = order[s]
                 m += 1
-    cand[:m].sort()
+            if m > runs[nr]:
+                nr += 1
+                runs[nr] = m
+    src, dst = cand, tmp
+    while nr > 1:
+        for r in range(0, nr, 2):
+            lo, mid = runs[r], runs[r + 1]
+            hi = runs[r + 2] if r + 2 <= nr else mid
+            _merge(src, dst, lo, mid, hi)
+        for r in range(0, nr, 2):  # run j of the next round is runs 2j and 2j + 1 of this one
+            runs[r // 2] = runs[r]
+        nr = (nr + 1) // 2
+        runs[nr] = m
+        src, dst = dst, src
     for t in range(m):
-        cx[t] = x[cand[t]]
-        cy[t] = y[cand[t]]
+        cand[t] = src[t]
+        cx[t] = x[src[t]]
+        cy[t] = y[src[t]]
     return m
+
+
+@_jit
+def _merge(src: IdxArray, dst: IdxArray, lo: int, mid: int, hi: int) -> None:
+    """Merge the sorted runs ``src[lo:mid]`` and ``src[mid:hi]`` into ``dst[lo:hi]``."""
+    i, j, o = lo, mid, lo
+    while i < mid and j < hi:
+        a, b = src[i], src[j]
+        first = a < b
+        dst[o] = a if first else b
+        i += first
+        j += 1 - first
+        o += 1
+    while i < mid:
+        dst[o] = src[i]
+        i += 1
+        o += 1
+    while j < hi:
+        dst[o] = src[j]
+        j += 1
+        o += 1
 
 
 @_jit
@@ -74,7 +111,7 @@ def _blocks(x: F64, y: F64, cell: float) -> tuple[IdxArray, F64, F64, IdxArray, 
     per robot, where its block's entries ``b > a`` start and where the block ends."""
     n = x.shape[0]
     _cid, order, start, width = _bucket(x, y, cell)
-    cand = np.empty(n, dtype=np.intp)
+    cand, tmp, runs = np.empty(n, dtype=np.intp), np.empty(n, dtype=np.intp), np.empty(10, np.intp)
     cx, cy = np.empty(n), np.empty(n)
     blk = np.empty(9 * n, dtype=np.intp)  # each robot is in 9 blocks at most
     bx, by = np.empty(9 * n), np.empty(9 * n)
@@ -84,7 +121,7 @@ def _blocks(x: F64, y: F64, cell: float) -> tuple[IdxArray, F64, F64, IdxArray, 
     for c in range(start.shape[0] - 1):
         if start[c] == start[c + 1]:
             continue
-        m = _block(c, order, start, width, x, y, cand, cx, cy)
+        m = _block(c, order, start, width, x, y, cand, cx, cy, tmp, runs)
         blk[e : e + m] = cand[:m]
         bx[e : e + m] = cx[:m]
         by[e : e + m] = cy[:m]
