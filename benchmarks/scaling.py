@@ -9,12 +9,16 @@ Writes docs/scaling.png and benchmarks/results/scaling.md; every number comes fr
     10-iteration solve, CPU clock) and its bound, the time to read its candidate arrays once
     (2E int32 ids + 2E float32 values).
 
-Run: .venv/bin/python benchmarks/scaling.py [--quick] [--device cuda]
+Run: .venv/bin/python benchmarks/scaling.py [--quick] [--device cuda] [--only env]
+
+``--only env`` reruns the env rows alone and redraws the figure with the solver rows of the
+table already written (the table says which rows come from which run).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import time
 from pathlib import Path
 
@@ -85,7 +89,9 @@ def knn_ms(n: int, device: torch.device) -> tuple[float, float]:
     return 1e3 * (t[k_hi] - t[10]) / (k_hi - 10), 1e3 * bound
 
 
-def figure(series: dict[str, list[tuple[int, float]]], path: Path, device: torch.device) -> None:
+def figure(
+    series: dict[str, list[tuple[int, float]]], path: Path, device: torch.device, runs: str
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -105,7 +111,7 @@ def figure(series: dict[str, list[tuple[int, float]]], path: Path, device: torch
                   label=name)  # fmt: skip
     ax.set_xlabel("robots n")
     ax.set_ylabel("milliseconds")
-    ax.set_title(f"Scaling on this machine ({device}; one run, 1 thread)")
+    ax.set_title(f"Scaling on this machine ({device}; {runs}, 1 thread)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -113,10 +119,54 @@ def figure(series: dict[str, list[tuple[int, float]]], path: Path, device: torch
     fig.savefig(path, dpi=110)
 
 
+def write_table(rows: list[str], command: str, device: torch.device, runs: str) -> None:
+    """Write (and print) benchmarks/results/scaling.md: the ``command`` line and ``rows``."""
+    text = "\n".join([
+        "# Scaling: env step, dense solver, kNN solver",
+        "",
+        f"Command: {command} ({runs}, 1 thread, device "
+        f"{device}, CPU clock on CPU); figure: `docs/scaling.png`.",
+        "",
+        "| what | n | ms (per step / per iteration) | bound (ms) | × bound |",
+        "|---|---|---|---|---|",
+        *rows,
+        "",
+    ])  # fmt: skip
+    TABLE.write_text(text)
+    print(text)
+
+
+def kept_solver_rows(
+    table: Path, series: dict[str, list[tuple[int, float]]]
+) -> tuple[list[str], str]:
+    """The solver rows of an earlier ``table`` (added to ``series``) and that run's command."""
+    text = table.read_text()
+    earlier = re.search(r"earlier run of (`[^`]*`)", text)  # a table of an --only env run
+    command = earlier[1] if earlier else re.findall(r"`[^`]*`", text)[0]
+    names = {
+        "dense solver": ("dense solver, default (ms/iteration)", "dense bound: read n×n once"),
+        "kNN solver": ("kNN solver, default (ms/iteration)", "kNN bound: read candidates once"),
+    }
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 5 and cells[0] in names:
+            it_name, bound_name = names[cells[0]]
+            series[it_name].append((int(cells[1]), float(cells[2])))
+            series[bound_name].append((int(cells[1]), float(cells[3])))
+            rows.append(line)
+    if not rows:
+        raise SystemExit(f"--only env: no solver rows in {table}; run the full benchmark first")
+    return rows, command
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller sizes")
     parser.add_argument("--device", default="cpu", help="cpu or cuda (the solvers)")
+    parser.add_argument(
+        "--only", choices=("env",), help="rerun the env rows only; keep the table's solver rows"
+    )
     args = parser.parse_args()
     device = torch.device(args.device)
     torch.set_num_threads(1)
@@ -133,6 +183,10 @@ def main() -> None:
         series["env step (ms/step)"].append((n, env_ms(n, 150)))
         rows.append(f"| env step | {n} | {series['env step (ms/step)'][-1][1]:.3f} | | |")
         print(rows[-1], flush=True)
+    if args.only == "env":
+        kept, solver_command = kept_solver_rows(TABLE, series)
+        dense_sizes, knn_sizes = (), ()
+        rows += kept
     for n in dense_sizes:
         it, bound = dense_ms(n, device)
         series["dense solver, default (ms/iteration)"].append((n, it))
@@ -145,22 +199,15 @@ def main() -> None:
         series["kNN bound: read candidates once"].append((n, bound))
         rows.append(f"| kNN solver | {n} | {it:.3f} | {bound:.3f} | {it / bound:.2f}× |")
         print(rows[-1], flush=True)
-    figure(series, FIGURE, device)
+    runs = "env and solvers from two runs" if args.only == "env" else "one run"
+    figure(series, FIGURE, device, runs)
     flags = " --quick" if args.quick else ""
     flags += "" if device.type == "cpu" else f" --device {device}"
-    text = "\n".join([
-        "# Scaling: env step, dense solver, kNN solver",
-        "",
-        f"Command: `.venv/bin/python benchmarks/scaling.py{flags}` (one run, 1 thread, device "
-        f"{device}, CPU clock on CPU); figure: `docs/scaling.png`.",
-        "",
-        "| what | n | ms (per step / per iteration) | bound (ms) | × bound |",
-        "|---|---|---|---|---|",
-        *rows,
-        "",
-    ])  # fmt: skip
-    TABLE.write_text(text)
-    print(text)
+    command = f"`.venv/bin/python benchmarks/scaling.py{flags}`"
+    if args.only == "env":
+        command = (f"{command[:-1]} --only env` (the env rows; the solver rows are those of "
+                   f"an earlier run of {solver_command})")  # fmt: skip
+    write_table(rows, command, device, runs)
 
 
 if __name__ == "__main__":
