@@ -283,10 +283,9 @@ def attractive_regression(
     """Influence of j on i from the joint solve with ``c_ij = c_ji >= 0`` (attraction only).
 
     :func:`identifier.motion_attractive.attractive_regression`: the reciprocal regression
-    fitted under the sign every attractive law obeys (formation springs, consensus, spring
-    networks), which on short windows lets the other pairs absorb what a negative, noise-only
-    coefficient would have explained. Scores: the coefficient, normalised by the mean of the
-    ⌈n/2⌉ strongest pairs (non-edges mostly exactly 0).
+    under the sign every attractive law obeys (formation springs, consensus, spring networks).
+    Scores: the coefficient, normalised by the mean of the ⌈n/2⌉ strongest pairs (non-edges
+    mostly exactly 0).
 
     Args:
         traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).

@@ -37,6 +37,40 @@ def _gradient(
     return g + g.transpose(1, 2) - torch.diag_embed(torch.diagonal(g, dim1=1, dim2=2))
 
 
+def _fista(
+    *,
+    project_start: torch.Tensor,
+    gram: torch.Tensor,
+    rhs: torch.Tensor,
+    u_tilde: torch.Tensor | None,
+    iterations: int,
+    tol: float,
+) -> torch.Tensor:
+    """Projected FISTA with adaptive restart from ``project_start`` (B, n, n), projected;
+    normalised normal equations. Returns the (B, n, n) constrained coefficients."""
+    eye = torch.eye(gram.shape[1], dtype=gram.dtype, device=gram.device)
+    step = 0.5 / torch.linalg.eigvalsh(gram)[:, -1].view(-1, 1, 1)  # 1 / Lipschitz
+    off = eye == 0
+
+    def project(c: torch.Tensor) -> torch.Tensor:
+        return torch.where(off, c.clamp_min(0.0), c)
+
+    coef = project(project_start)
+    ahead, momentum = coef, torch.ones_like(step)
+    for it in range(iterations):
+        new = project(ahead - step * _gradient(ahead, gram, rhs, u_tilde))
+        nxt = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * momentum * momentum))
+        # adaptive restart: where the momentum points uphill, drop it (a plain step next)
+        uphill = ((ahead - new) * (new - coef)).sum((1, 2), keepdim=True) > 0
+        push = torch.where(uphill, torch.zeros_like(nxt), (momentum - 1.0) / nxt)
+        nxt = torch.where(uphill, torch.ones_like(nxt), nxt)
+        ahead = new + push * (new - coef)
+        moved, coef, momentum = (new - coef).abs().amax((1, 2)), new, nxt
+        if it % 25 == 24 and bool((moved <= tol * coef.abs().amax((1, 2))).all()):
+            break
+    return coef
+
+
 def attractive_regression(
     x: torch.Tensor,
     *,
@@ -76,25 +110,8 @@ def attractive_regression(
     gram = gram / scale + max(ridge, 1e-14) * eye  # same solution, O(1) step size
     rhs = rhs / scale
     u_tilde = None if u_tilde is None else u_tilde / scale.sqrt()
-    step = 0.5 / torch.linalg.eigvalsh(gram)[:, -1].view(-1, 1, 1)  # 1 / Lipschitz
-    off = eye == 0
-
-    def project(c: torch.Tensor) -> torch.Tensor:
-        return torch.where(off, c.clamp_min(0.0), c)
-
-    coef = project(free.coef)
-    ahead, momentum = coef, torch.ones_like(step)
-    for it in range(iterations):
-        new = project(ahead - step * _gradient(ahead, gram, rhs, u_tilde))
-        nxt = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * momentum * momentum))
-        # adaptive restart: where the momentum points uphill, drop it (a plain step next)
-        uphill = ((ahead - new) * (new - coef)).sum((1, 2), keepdim=True) > 0
-        push = torch.where(uphill, torch.zeros_like(nxt), (momentum - 1.0) / nxt)
-        nxt = torch.where(uphill, torch.ones_like(nxt), nxt)
-        ahead = new + push * (new - coef)
-        moved, coef, momentum = (new - coef).abs().amax((1, 2)), new, nxt
-        if it % 25 == 24 and bool((moved <= tol * coef.abs().amax((1, 2))).all()):
-            break
+    coef = _fista(project_start=free.coef, gram=gram, rhs=rhs, u_tilde=u_tilde,
+                  iterations=iterations, tol=tol)  # fmt: skip
     coef = 0.5 * (coef + coef.transpose(1, 2))
     if not bool(torch.isfinite(coef).all()):
         raise FloatingPointError("attractive_regression produced non-finite coefficients")

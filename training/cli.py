@@ -26,7 +26,6 @@ from training.motion.config import MotionTrainConfig
 from training.offline.config import OfflineConfig
 from training.online.config import OnlineConfig
 from training.record.config import RecordConfig
-from training.viewer.sinks import streams_stuck
 
 __all__ = ["JOBS", "SUBCOMMANDS", "Job", "entry", "main", "parse"]
 
@@ -127,14 +126,21 @@ def entry() -> None:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
         raise
     except BaseException:
-        if streams_stuck():
+        if _streams_stuck():
             traceback.print_exc()
         raise
     finally:
-        if streams_stuck():
+        if _streams_stuck():
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(code)
+
+
+def _streams_stuck() -> bool:
+    """:func:`training.viewer.sinks.streams_stuck`, without importing Rerun for it: a process
+    that never opened a stream has none stuck."""
+    sinks = sys.modules.get("training.viewer.sinks")
+    return sinks is not None and bool(sinks.streams_stuck())
 
 
 def _run(cfg: object) -> None:
