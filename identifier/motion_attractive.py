@@ -21,9 +21,9 @@ from __future__ import annotations
 import torch
 
 from identifier.motion import Regression
-from identifier.motion_reciprocal import _systems, reciprocal_fit
+from identifier.motion_reciprocal import reciprocal_fit
 
-__all__ = ["attractive_regression"]
+__all__ = ["attractive_fit", "attractive_regression"]
 
 
 def _gradient(
@@ -97,12 +97,26 @@ def attractive_regression(
     Raises:
         ValueError: a bad shape, ridge, iteration count or tolerance.
     """
+    return attractive_fit(x, ridge=ridge, first_order=first_order, iterations=iterations,
+                          tol=tol)[0]  # fmt: skip
+
+
+def attractive_fit(
+    x: torch.Tensor,
+    *,
+    ridge: float = 1e-10,
+    first_order: bool = False,
+    iterations: int = 5000,
+    tol: float = 1e-9,
+) -> tuple[Regression, Regression]:
+    """:func:`attractive_regression` and the unconstrained reciprocal regression it starts
+    from (:func:`identifier.motion_reciprocal.reciprocal_regression`, the same bits), both
+    from one set of normal equations."""
     if not (isinstance(iterations, int) and iterations >= 1):
         raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    free, se = reciprocal_fit(x, ridge=ridge, first_order=first_order)  # checks x and ridge
-    gram, rhs, _, u_tilde, _ = _systems(x, first_order)
+    free, se, (gram, rhs, u_tilde) = reciprocal_fit(x, ridge=ridge, first_order=first_order)
     n = gram.shape[1]
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1).view(-1, 1, 1)
@@ -115,4 +129,4 @@ def attractive_regression(
     coef = 0.5 * (coef + coef.transpose(1, 2))
     if not bool(torch.isfinite(coef).all()):
         raise FloatingPointError("attractive_regression produced non-finite coefficients")
-    return Regression(coef, coef / se, free.residual_rms, free.r2)
+    return Regression(coef, coef / se, free.residual_rms, free.r2), free

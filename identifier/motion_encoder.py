@@ -39,7 +39,7 @@ from identifier.motion import (
     standardize_positions,
     velocity_regression,
 )
-from identifier.motion_attractive import attractive_regression
+from identifier.motion_attractive import attractive_fit
 from identifier.motion_config import MotionConfig
 from identifier.motion_local import MessageBasis, local_regression, nearest, scatter_pairs
 from identifier.motion_pairs import CONTEXT, PairNetwork
@@ -53,11 +53,8 @@ PRIOR_CHANNEL = CONTEXT + 4
 """Feature channel of the acceleration regression's pooled evidence slog(t_ij + t_ji)."""
 
 RECIPROCAL_CHANNEL = CONTEXT + 6
-"""Feature channel of the reciprocal acceleration regression's slog(t_ij) (``reciprocal``)."""
-
-ATTRACTIVE_CHANNEL = CONTEXT + 8
-"""Feature channel of the attractive acceleration regression's slog(t_ij) (``attractive``,
-with ``reciprocal``; two channels earlier without it)."""
+"""Feature channel of the reciprocal acceleration regression's slog(t_ij) (``reciprocal``); the
+attractive one's (``attractive``) follows the reciprocal block's two channels when it is on."""
 
 DISTANCE_FRAMES = 256
 """Window-mean and minimum distances are taken over at most this many frames (evenly spaced)."""
@@ -111,14 +108,16 @@ def _global_features(
     stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(dtype)
     # the pooled evidence of both equations, t_ij + t_ji, before any squashing
     parts = [_symmetric(_slog(stacked)), _slog(stacked + stacked.transpose(1, 2))]
+    if cfg.attractive:  # one solve gives both: the attractive fit starts from the reciprocal one
+        acc, acc_free = attractive_fit(x64, ridge=cfg.global_ridge)
+        vel, vel_free = attractive_fit(x64, ridge=cfg.global_ridge, first_order=True)
+    elif cfg.reciprocal:
+        acc_free = reciprocal_regression(x64, ridge=cfg.global_ridge)
+        vel_free = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True)
     if cfg.reciprocal:
-        acc = reciprocal_regression(x64, ridge=cfg.global_ridge).tstat
-        vel = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True).tstat
-        parts.append(_slog(torch.stack((acc, vel), dim=-1).to(dtype)))
+        parts.append(_slog(torch.stack((acc_free.tstat, vel_free.tstat), dim=-1).to(dtype)))
     if cfg.attractive:
-        acc = attractive_regression(x64, ridge=cfg.global_ridge).tstat
-        vel = attractive_regression(x64, ridge=cfg.global_ridge, first_order=True).tstat
-        parts.append(_slog(torch.stack((acc, vel), dim=-1).to(dtype)))
+        parts.append(_slog(torch.stack((acc.tstat, vel.tstat), dim=-1).to(dtype)))
     return parts, fit.r2.mean(-1).to(dtype)
 
 
@@ -164,7 +163,7 @@ class MotionEncoder(nn.Module):
             return feats.new_zeros(feats.shape[:-1])
         channel = RECIPROCAL_CHANNEL if self.cfg.reciprocal else PRIOR_CHANNEL
         if self.cfg.attractive:
-            channel = ATTRACTIVE_CHANNEL if self.cfg.reciprocal else ATTRACTIVE_CHANNEL - 2
+            channel = RECIPROCAL_CHANNEL + (2 if self.cfg.reciprocal else 0)
         return self.cfg.prior_weight * feats[..., channel]
 
     def features(self, x: torch.Tensor, exact: torch.Tensor | None = None) -> torch.Tensor:

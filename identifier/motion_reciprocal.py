@@ -137,8 +137,10 @@ def reciprocal_regression(
 
 def reciprocal_fit(
     x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False
-) -> tuple[Regression, torch.Tensor]:
-    """:func:`reciprocal_regression` and its coefficients' standard errors (B, n, n)."""
+) -> tuple[Regression, torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]]:
+    """:func:`reciprocal_regression`, its coefficients' standard errors (B, n, n) and the
+    centred normal equations it solved: K (B, n, n), H (B, n, n) and ũ (B, n, n) or None
+    (see ``_systems``), for fits under constraints on the same equations."""
     if x.dim() != 4 or x.shape[1] < 2:
         raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
     if not ridge >= 0:
@@ -169,4 +171,5 @@ def reciprocal_fit(
     sigma2 = torch.maximum(rss.sum(-1) / dof, floor)
     se = (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
     r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)
-    return Regression(coef, coef / se, (rss / (frames * x.shape[3])).sqrt(), r2), se
+    fitted = Regression(coef, coef / se, (rss / (frames * x.shape[3])).sqrt(), r2)
+    return fitted, se, (gram, rhs, u_tilde)
