@@ -8,7 +8,7 @@ import pytest
 import torch
 from scipy.optimize import lsq_linear
 
-from identifier import baselines, metrics
+from identifier import metrics
 from identifier.motion_attractive import attractive_regression
 from identifier.motion_reciprocal import reciprocal_regression
 from tests.test_motion import consensus_trajectory
@@ -85,18 +85,6 @@ def test_attractive_regression_refuses_bad_input() -> None:
         attractive_regression(x, ridge=-1.0)
     with pytest.raises(ValueError, match=r"needs d >= 3 frames, got d = 2"):
         attractive_regression(torch.zeros(1, 3, 2, 2))
-
-
-def test_attractive_baseline_ranks_the_consensus_graph() -> None:
-    rng = np.random.default_rng(2)
-    n = 8
-    adj = np.triu((rng.random((n, n)) < 0.4).astype(float), 1)
-    adj = adj + adj.T
-    x = torch.from_numpy(consensus_trajectory(adj, 4000, rng))
-    scores = baselines.attractive_regression(x)
-    assert scores.shape == (n, n) and torch.equal(scores, scores.T)
-    assert bool((scores >= 0).all()) and float(scores.diagonal().abs().max()) == 0.0
-    assert float(metrics.auroc(scores, torch.from_numpy(adj))) == 1.0
 
 
 def test_default_settings_converge_on_a_short_consensus_window() -> None:

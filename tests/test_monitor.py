@@ -153,12 +153,11 @@ def test_learned_monitor_reads_each_links_own_probability() -> None:
     assert cfg.learned_output == "probability"
     result = run_monitor(cfg, outages=_outage())
     base, during = result.weights[:3].mean(axis=0), result.weights[4:8]
-    # measured with the retrained motion.pt: at most 0.038 against a baseline of 0.36
-    # (0.105×); the first motion.pt gave 0.083 of 0.97 (0.086×). Both drop by an order of
-    # magnitude; the relative bound went from 0.1× to 0.15× because the retrained model is less
-    # sure of this link on this short window at baseline, and an absolute bound joins it.
+    # measured: at most 0.044 against a baseline of 0.96 (0.046×) with today's motion.pt; the
+    # first motion.pt gave 0.083 of 0.97 (0.086×), the one between 0.038 of 0.36 (0.105×, for
+    # which this bound was 0.15× for a while). An absolute bound holds it too.
     assert during[:, LINK].max() < 0.05
-    assert during[:, LINK].max() < 0.15 * base[LINK]
+    assert during[:, LINK].max() < 0.1 * base[LINK]
     others = np.delete(during, LINK, axis=1) / np.delete(base, LINK)
     assert np.median(others) > 0.8  # measured: 0.88-1.15 per link
     assert detection_metrics(result)["recall"] == 1.0

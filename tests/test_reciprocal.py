@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 import torch
@@ -126,13 +128,18 @@ def test_reciprocal_regression_refuses_bad_input() -> None:
         reciprocal_regression(torch.randn(3, 9, 2))
 
 
-def test_reciprocal_baseline_ranks_the_consensus_graph() -> None:
+@pytest.mark.parametrize(
+    "baseline", [baselines.reciprocal_regression, baselines.attractive_regression]
+)
+def test_joint_baselines_rank_the_consensus_graph(baseline: Callable[..., torch.Tensor]) -> None:
+    """Both joint regressions (unconstrained and attractive) as baselines: symmetric,
+    non-negative, zero-diagonal scores that rank a consensus graph perfectly."""
     rng = np.random.default_rng(2)
     n = 8
     adj = np.triu((rng.random((n, n)) < 0.4).astype(float), 1)
     adj = adj + adj.T
     x = torch.from_numpy(consensus_trajectory(adj, 4000, rng))
-    scores = baselines.reciprocal_regression(x)
+    scores = baseline(x)
     assert scores.shape == (n, n) and torch.equal(scores, scores.T)
     assert bool((scores >= 0).all()) and float(scores.diagonal().abs().max()) == 0.0
     assert float(metrics.auroc(scores, torch.from_numpy(adj))) == 1.0
