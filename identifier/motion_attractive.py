@@ -10,8 +10,10 @@ keep their noise, but fitting under the constraint lets the other coefficients a
 clipped one no longer explains. On short windows that is worth far more than the constraint's
 bias: physical formation n = 50, 500 steps, AUROC 0.68–0.72 → 0.74–0.86 (docs/results.md).
 
-Solved by accelerated projected gradient (FISTA with adaptive restart) on the same normal
-equations, O(n³) per iteration, warm-started from the unconstrained solution clipped. Scores:
+Solved by ADMM whose linear step is the exact joint solve (K shifted by the penalty, O(n³) per
+iteration after an O(n⁴) set-up per penalty), warm-started from the unconstrained solution
+clipped: its rate does not depend on the window's conditioning, which on a drifting flock
+(cond ≈ 1e10) kept projected gradient at any cap it was given. Scores:
 the constrained coefficient over the unconstrained one's standard error (unit-free). Fixed
 statistic: no parameters, no gradient.
 """
@@ -21,54 +23,78 @@ from __future__ import annotations
 import torch
 
 from identifier.motion import Regression
-from identifier.motion_reciprocal import reciprocal_fit
+from identifier.motion_reciprocal import _Lyapunov, _RankOne, reciprocal_fit
 
 __all__ = ["attractive_fit", "attractive_regression"]
 
 
-def _gradient(
-    coef: torch.Tensor, gram: torch.Tensor, rhs: torch.Tensor, u_tilde: torch.Tensor | None
-) -> torch.Tensor:
-    """Gradient of ``Σ_i ½ c_iᵀ (K − ũ_i ũ_iᵀ) c_i − h_iᵀ c_i`` over symmetric C: row i's
-    gradient g_i, folded onto the unique coefficients (``g + gᵀ`` off the diagonal)."""
-    g = coef @ gram - rhs
-    if u_tilde is not None:
-        g = g - (coef * u_tilde).sum(-1, keepdim=True) * u_tilde
-    return g + g.transpose(1, 2) - torch.diag_embed(torch.diagonal(g, dim1=1, dim2=2))
+def _project(coef: torch.Tensor) -> torch.Tensor:
+    """Nearest feasible coefficients: off-diagonal entries clipped at 0, the diagonal free."""
+    off = ~torch.eye(coef.shape[-1], dtype=torch.bool, device=coef.device)
+    return torch.where(off, coef.clamp_min(0.0), coef)
 
 
-def _fista(
+class _ShiftedSystem:
+    """Solves ``(A + 2ρ) C = Z`` for symmetric C: A the joint normal-equation operator (the
+    Lyapunov operator of K with robot i's rank-one term ``−ũ_i ũ_iᵀ`` on row i), i.e. the
+    Lyapunov equation of ``K + ρI`` with the same rank-one terms (Woodbury), per window."""
+
+    def __init__(self, base: _Lyapunov, u_tilde: torch.Tensor | None, rho: torch.Tensor) -> None:
+        self.lyap = base.shifted(rho)
+        self.rank_one = None if u_tilde is None else _RankOne(self.lyap, u_tilde)
+
+    def solve(self, z: torch.Tensor) -> torch.Tensor:
+        c = self.lyap.solve(z)
+        if self.rank_one is not None:
+            c = self.rank_one.correct(c)
+        return 0.5 * (c + c.transpose(1, 2))
+
+
+def _admm(
     *,
-    project_start: torch.Tensor,
+    start: torch.Tensor,
     gram: torch.Tensor,
     rhs: torch.Tensor,
     u_tilde: torch.Tensor | None,
+    se: torch.Tensor,
     iterations: int,
     tol: float,
 ) -> torch.Tensor:
-    """Projected FISTA with adaptive restart from ``project_start`` (B, n, n), projected;
-    normalised normal equations. Returns the (B, n, n) constrained coefficients."""
-    eye = torch.eye(gram.shape[1], dtype=gram.dtype, device=gram.device)
-    step = 0.5 / torch.linalg.eigvalsh(gram)[:, -1].view(-1, 1, 1)  # 1 / Lipschitz
-    off = eye == 0
+    """ADMM on ``min ½⟨C, A C⟩ − ⟨H, C⟩`` over symmetric C with ``C = Z``, Z feasible (the
+    Frobenius penalty ``ρ/2 ‖C − Z + U‖²``), from ``start`` (B, n, n), projected.
 
-    def project(c: torch.Tensor) -> torch.Tensor:
-        return torch.where(off, c.clamp_min(0.0), c)
-
-    coef = project(project_start)
-    ahead, momentum = coef, torch.ones_like(step)
+    The linear step is the exact joint solve with K shifted by ρ (:class:`_ShiftedSystem`), so
+    the rate does not depend on how ill-conditioned the window is — projected gradient needs
+    ~√cond steps, and a drifting flock's positions give cond ≈ 1e10. ρ starts at
+    √(λ_min λ_max) of K and is balanced per window every 10 steps (×4 or ÷4 when the distance
+    from feasibility and the last step differ by more than 5×). Stops once both are below
+    ``tol`` standard errors ``se`` (B, n, n) for every coefficient (or 1e-9 of the largest, where
+    the standard errors vanish: noise-free windows), or after ``iterations`` steps. Returns
+    the (B, n, n) feasible iterate Z."""
+    base = _Lyapunov(gram)
+    lam = base.lam
+    rho = (lam[:, 0].clamp_min(1e-12 * lam[:, -1]) * lam[:, -1]).sqrt()
+    system = _ShiftedSystem(base, u_tilde, rho)
+    both = rhs + rhs.transpose(1, 2)
+    z = _project(start)
+    dual = torch.zeros_like(z)
     for it in range(iterations):
-        new = project(ahead - step * _gradient(ahead, gram, rhs, u_tilde))
-        nxt = 0.5 * (1.0 + torch.sqrt(1.0 + 4.0 * momentum * momentum))
-        # adaptive restart: where the momentum points uphill, drop it (a plain step next)
-        uphill = ((ahead - new) * (new - coef)).sum((1, 2), keepdim=True) > 0
-        push = torch.where(uphill, torch.zeros_like(nxt), (momentum - 1.0) / nxt)
-        nxt = torch.where(uphill, torch.ones_like(nxt), nxt)
-        ahead = new + push * (new - coef)
-        moved, coef, momentum = (new - coef).abs().amax((1, 2)), new, nxt
-        if it % 25 == 24 and bool((moved <= tol * coef.abs().amax((1, 2))).all()):
+        c = system.solve(both + 2.0 * rho.view(-1, 1, 1) * (z - dual))
+        last, z = z, _project(c + dual)
+        dual = dual + c - z
+        if it % 10 != 9:
+            continue
+        unit = torch.maximum(tol * se, 1e-9 * z.abs().amax((1, 2), keepdim=True))
+        gap = ((c - z) / unit).abs().amax((1, 2))
+        step = ((z - last) / unit).abs().amax((1, 2))
+        if bool(((gap <= 1.0) & (step <= 1.0)).all()):
             break
-    return coef
+        factor = torch.where(gap > 5.0 * step, 4.0, torch.where(step > 5.0 * gap, 0.25, 1.0))
+        if bool((factor != 1.0).any()):
+            rho = rho * factor.to(rho.dtype)
+            dual = dual / factor.to(rho.dtype).view(-1, 1, 1)  # the scaled dual follows ρ
+            system = _ShiftedSystem(base, u_tilde, rho)
+    return z
 
 
 def attractive_regression(
@@ -76,8 +102,8 @@ def attractive_regression(
     *,
     ridge: float = 1e-10,
     first_order: bool = False,
-    iterations: int = 5000,
-    tol: float = 1e-9,
+    iterations: int = 2000,
+    tol: float = 1e-4,
 ) -> Regression:
     """All robots' motion equations solved jointly with ``c_ij = c_ji >= 0`` off the diagonal.
 
@@ -85,9 +111,11 @@ def attractive_regression(
         x: (B, n, d, s) positions (any units, any frame spacing), d >= 3; float64 advised.
         ridge: Tikhonov weight relative to the mean diagonal of the positions' Gram matrix.
         first_order: the next step ``x(t+1) − x(t)`` as the target (consensus laws).
-        iterations: most projected-gradient steps; slow, noise-free windows need thousands.
-        tol: stop once no coefficient moves by more than ``tol`` × the largest (checked every
-            25 steps, for the whole batch).
+        iterations: most ADMM steps (measured: 50-200 on formation windows, 200-700 on
+            flocking windows; the cap ends only degenerate ones).
+        tol: stop once every coefficient's last step and its distance from feasibility are
+            below ``tol`` of its standard error (or 1e-9 of the largest coefficient where the
+            standard errors vanish), checked every 10 steps for the whole batch.
 
     Returns:
         A :class:`identifier.motion.Regression`: ``coef`` (B, n, n) symmetric, off-diagonal
@@ -106,8 +134,8 @@ def attractive_fit(
     *,
     ridge: float = 1e-10,
     first_order: bool = False,
-    iterations: int = 5000,
-    tol: float = 1e-9,
+    iterations: int = 2000,
+    tol: float = 1e-4,
 ) -> tuple[Regression, Regression]:
     """:func:`attractive_regression` and the unconstrained reciprocal regression it starts
     from (:func:`identifier.motion_reciprocal.reciprocal_regression`, the same bits), both
@@ -121,11 +149,11 @@ def attractive_fit(
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1).view(-1, 1, 1)
     scale = torch.where(scale > 1e-200, scale, torch.ones_like(scale))
-    gram = gram / scale + max(ridge, 1e-14) * eye  # same solution, O(1) step size
+    gram = gram / scale + max(ridge, 1e-14) * eye  # same solution, O(1) eigenvalues
     rhs = rhs / scale
     u_tilde = None if u_tilde is None else u_tilde / scale.sqrt()
-    coef = _fista(project_start=free.coef, gram=gram, rhs=rhs, u_tilde=u_tilde,
-                  iterations=iterations, tol=tol)  # fmt: skip
+    coef = _admm(start=free.coef, gram=gram, rhs=rhs, u_tilde=u_tilde, se=se,
+                 iterations=iterations, tol=tol)  # fmt: skip
     coef = 0.5 * (coef + coef.transpose(1, 2))
     if not bool(torch.isfinite(coef).all()):
         raise FloatingPointError("attractive_regression produced non-finite coefficients")

@@ -45,8 +45,16 @@ class _Lyapunov:
     """Solves ``CK + KC = Z`` for symmetric C, given (B, n, n) symmetric positive definite K."""
 
     def __init__(self, gram: torch.Tensor) -> None:
-        lam, self.u = torch.linalg.eigh(gram)
-        self.w = 1.0 / (lam.unsqueeze(-1) + lam.unsqueeze(-2))  # (B, n, n) 1/(λ_a + λ_b)
+        self.lam, self.u = torch.linalg.eigh(gram)
+        self.w = 1.0 / (self.lam.unsqueeze(-1) + self.lam.unsqueeze(-2))  # (B, n, n) 1/(λ_a + λ_b)
+
+    def shifted(self, rho: torch.Tensor) -> _Lyapunov:
+        """The solver of ``C(K + ρI) + (K + ρI)C = Z``, ``rho`` (B,) >= 0, from the same
+        eigenvectors (no new decomposition)."""
+        out = _Lyapunov.__new__(_Lyapunov)
+        out.u, out.lam = self.u, self.lam + rho.view(-1, 1)
+        out.w = 1.0 / (out.lam.unsqueeze(-1) + out.lam.unsqueeze(-2))
+        return out
 
     def solve(self, z: torch.Tensor) -> torch.Tensor:
         """(B, ..., n, n) right-hand sides -> solutions, same shape."""
@@ -92,25 +100,34 @@ def _systems(
     return gram, rhs, target_sq - vy * vy / vv, u_tilde, s + 1
 
 
-def _woodbury(
-    lyap: _Lyapunov, u_tilde: torch.Tensor, coef: torch.Tensor, var: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Add the n rank-one terms ``−w_i w_iᵀ`` (robot i's own velocity) to the Lyapunov
-    solution ``coef`` (B, n, n) and its inverse diagonal ``var`` (B, n, n), by Woodbury."""
-    bsz, n = coef.shape[:2]
-    eye = torch.eye(n, dtype=coef.dtype, device=coef.device)
-    # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
-    e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
-    a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
-    cap = torch.einsum("bkj,bikj->bki", u_tilde, a)  # (B, k, i) = w_kᵀ a_i
-    # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
-    # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
-    lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
-    inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
-    g = (u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
-    coef = coef + ((inv_cap @ g).unsqueeze(-1) * a).sum(1)
-    flat = a.reshape(bsz, n, n * n)
-    return coef, var + ((inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
+class _RankOne:
+    """The n rank-one terms ``−w_i w_iᵀ`` (robot i's own velocity) added to a Lyapunov
+    operator by the Woodbury identity; the n corrections and the n × n capacitance matrix are
+    computed once, O(n⁴), and each solve then costs O(n³)."""
+
+    def __init__(self, lyap: _Lyapunov, u_tilde: torch.Tensor) -> None:
+        n = u_tilde.shape[1]
+        eye = torch.eye(n, dtype=u_tilde.dtype, device=u_tilde.device)
+        self.u_tilde = u_tilde
+        # a_i = M_K⁻¹ w_i, as the symmetric matrix of robot i's rank-one right-hand side
+        e_u = eye.unsqueeze(0).unsqueeze(-1) * u_tilde.unsqueeze(2)  # (B, i, n, n) = e_i ũ_iᵀ
+        self.a = lyap.solve(e_u + e_u.transpose(-1, -2))  # (B, i, n, n)
+        cap = torch.einsum("bkj,bikj->bki", u_tilde, self.a)  # (B, k, i) = w_kᵀ a_i
+        # I − cap is positive definite for any ridge > 0; eigenvalues floored against rounding
+        # where a velocity lies in the positions' span (degenerate, e.g. 3-frame windows)
+        lam, vec = torch.linalg.eigh(eye - 0.5 * (cap + cap.transpose(1, 2)))
+        self.inv_cap = (vec / lam.clamp_min(1e-12).unsqueeze(1)) @ vec.transpose(1, 2)
+
+    def correct(self, coef: torch.Tensor) -> torch.Tensor:
+        """The Lyapunov solution ``coef`` (B, n, n) -> the solution with the rank-one terms."""
+        g = (self.u_tilde * coef).sum(-1, keepdim=True)  # (B, k, 1) = w_kᵀ θ₀
+        return coef + ((self.inv_cap @ g).unsqueeze(-1) * self.a).sum(1)
+
+    def correct_variance(self, var: torch.Tensor) -> torch.Tensor:
+        """The Lyapunov operator's inverse diagonal ``var`` (B, n, n) -> with the terms."""
+        bsz, n = var.shape[:2]
+        flat = self.a.reshape(bsz, n, n * n)
+        return var + ((self.inv_cap @ flat) * flat).sum(1).view(bsz, n, n)
 
 
 def reciprocal_regression(
@@ -154,7 +171,8 @@ def reciprocal_fit(
     coef = lyap.solve(rhs + rhs.transpose(1, 2))
     var = lyap.inverse_diagonal()
     if u_tilde is not None:
-        coef, var = _woodbury(lyap, u_tilde, coef, var)
+        rank_one = _RankOne(lyap, u_tilde)
+        coef, var = rank_one.correct(coef), rank_one.correct_variance(var)
     coef = 0.5 * (coef + coef.transpose(1, 2))  # symmetric to the last bit, not to rounding
     var = 0.5 * (var + var.transpose(1, 2))
     fit = (coef * rhs).sum(-1)

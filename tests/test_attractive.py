@@ -10,7 +10,7 @@ from scipy.optimize import lsq_linear
 
 from identifier import metrics
 from identifier.motion_attractive import attractive_regression
-from identifier.motion_reciprocal import reciprocal_regression
+from identifier.motion_reciprocal import reciprocal_fit, reciprocal_regression
 from tests.test_motion import consensus_trajectory
 from tests.test_reciprocal import stacked_design
 
@@ -34,7 +34,7 @@ def _bounded_least_squares(x: torch.Tensor, first_order: bool) -> torch.Tensor:
 
 @pytest.mark.parametrize("first_order", [False, True])
 def test_constrained_fit_equals_the_bounded_stacked_least_squares(first_order: bool) -> None:
-    """Projected FISTA on the joint normal equations reaches the bounded least squares of the
+    """ADMM on the joint normal equations reaches the bounded least squares of the
     written-out design; some constraints are active (else the test would not test them)."""
     gen = torch.Generator().manual_seed(4)
     x = torch.randn(1, 5, 16, 2, generator=gen, dtype=torch.float64).cumsum(2)
@@ -87,13 +87,40 @@ def test_attractive_regression_refuses_bad_input() -> None:
         attractive_regression(torch.zeros(1, 3, 2, 2))
 
 
-def test_default_settings_converge_on_a_short_consensus_window() -> None:
-    """At the default iteration cap and tolerance the fit is the converged one (to 1e-5 of the
-    largest coefficient): the cap is not what ends it on a window like the training mix's."""
-    rng = np.random.default_rng(3)
-    n = 12
+def _standard_errors(x: torch.Tensor, first_order: bool = False) -> torch.Tensor:
+    """(B, n, n) standard errors of the unconstrained reciprocal coefficients of ``x``."""
+    return reciprocal_fit(x, first_order=first_order)[1]
+
+
+def _drifting_flock(rng: np.random.Generator, n: int = 12, frames: int = 60) -> torch.Tensor:
+    """(1, n, frames, 2) a group moving together at 1 m/s with small consensus deviations:
+    the positions' Gram matrix is nearly rank one (cond ≈ 6e10), the window
+    projected gradient could not solve within any practical cap (5000 steps: 6 standard
+    errors from the optimum)."""
     adj = np.triu((rng.random((n, n)) < 0.3).astype(float), 1)
-    x = torch.from_numpy(consensus_trajectory(adj + adj.T, 200, rng))[None]
-    default = attractive_regression(x).coef
-    converged = attractive_regression(x, iterations=50000, tol=1e-14).coef
-    assert float((default - converged).abs().max()) <= 1e-5 * float(converged.abs().max())
+    wiggle = 1e-3 * consensus_trajectory(adj + adj.T, frames, rng)
+    drift = np.linspace(0.0, 1.0, frames)[None, :, None] * np.array([0.8, 0.6])
+    return torch.from_numpy(drift + wiggle + rng.normal(size=(n, 1, 2)))[None]
+
+
+@pytest.mark.parametrize("window", ["consensus", "drifting flock"])
+@pytest.mark.parametrize("first_order", [False, True])
+def test_default_settings_converge_on_their_own(window: str, first_order: bool) -> None:
+    """At the default cap and tolerance the fit stops on its own (a 50x larger cap gives the
+    same bits) and lies within 1e-2 standard errors of the fit converged to 1e-9 — on a short
+    consensus window and on a drifting group, whose near-singular Gram matrix kept projected
+    gradient at its 5000-step cap (Gram condition ≈ 1e10 on flocking windows)."""
+    rng = np.random.default_rng(3)
+    if window == "consensus":
+        n = 12
+        adj = np.triu((rng.random((n, n)) < 0.3).astype(float), 1)
+        x = torch.from_numpy(consensus_trajectory(adj + adj.T, 200, rng))[None]
+    else:
+        x = _drifting_flock(rng)
+    default = attractive_regression(x, first_order=first_order).coef
+    longer = attractive_regression(x, first_order=first_order, iterations=100_000).coef
+    assert torch.equal(default, longer)
+    converged = attractive_regression(x, first_order=first_order, iterations=100_000,
+                                      tol=1e-9).coef  # fmt: skip
+    se = _standard_errors(x, first_order)
+    assert float(((default - converged) / se).abs().max()) <= 1e-2
