@@ -37,11 +37,32 @@ def _project(coef: torch.Tensor) -> torch.Tensor:
 class _ShiftedSystem:
     """Solves ``(A + 2ρ) C = Z`` for symmetric C: A the joint normal-equation operator (the
     Lyapunov operator of K with robot i's rank-one term ``−ũ_i ũ_iᵀ`` on row i), i.e. the
-    Lyapunov equation of ``K + ρI`` with the same rank-one terms (Woodbury), per window."""
+    Lyapunov equation of ``K + ρI`` with the same rank-one terms (Woodbury), for the
+    ``windows`` (b,) of the batch, each with its own ρ (b,)."""
 
-    def __init__(self, base: _Lyapunov, u_tilde: torch.Tensor | None, rho: torch.Tensor) -> None:
-        self.lyap = base.shifted(rho)
-        self.rank_one = None if u_tilde is None else _RankOne(self.lyap, u_tilde)
+    def __init__(
+        self,
+        base: _Lyapunov,
+        u_tilde: torch.Tensor | None,
+        rho: torch.Tensor,
+        windows: torch.Tensor,
+    ) -> None:
+        self.lyap = base.shifted(rho, windows)
+        self.rank_one = None if u_tilde is None else _RankOne(self.lyap, u_tilde[windows])
+
+    def _parts(self) -> list[tuple[object, str]]:
+        return [(obj, key) for obj in (self.lyap, self.rank_one) if obj is not None
+                for key in vars(obj)]  # fmt: skip
+
+    def keep(self, rows: torch.Tensor) -> None:
+        """Keep only the windows where ``rows`` (b,) bool is set."""
+        for obj, key in self._parts():
+            setattr(obj, key, getattr(obj, key)[rows])
+
+    def update(self, rows: torch.Tensor, other: _ShiftedSystem) -> None:
+        """Replace the windows where ``rows`` (b,) bool is set by ``other``'s (a new ρ)."""
+        for (obj, key), (new, _) in zip(self._parts(), other._parts(), strict=True):
+            getattr(obj, key)[rows] = getattr(new, key)
 
     def solve(self, z: torch.Tensor) -> torch.Tensor:
         c = self.lyap.solve(z)
@@ -67,17 +88,19 @@ def _admm(
     the rate does not depend on how ill-conditioned the window is — projected gradient needs
     ~√cond steps, and a drifting flock's positions give cond ≈ 1e10. ρ starts at
     √(λ_min λ_max) of K and is balanced per window every 10 steps (×4 or ÷4 when the distance
-    from feasibility and the last step differ by more than 5×). Stops once both are below
-    ``tol`` standard errors ``se`` (B, n, n) for every coefficient (or 1e-9 of the largest, where
-    the standard errors vanish: noise-free windows), or after ``iterations`` steps. Returns
-    the (B, n, n) feasible iterate Z."""
+    from feasibility and the last step differ by more than 5×). A window stops once both are
+    below ``tol`` standard errors ``se`` (B, n, n) for every coefficient (or 1e-9 of the
+    largest, where the standard errors vanish: noise-free windows), or after ``iterations``
+    steps; the others go on without it, so no window's result depends on its batch. Returns
+    the (B, n, n) feasible iterates Z."""
     base = _Lyapunov(gram)
     lam = base.lam
     rho = (lam[:, 0].clamp_min(1e-12 * lam[:, -1]) * lam[:, -1]).sqrt()
-    system = _ShiftedSystem(base, u_tilde, rho)
+    live = torch.arange(gram.shape[0], device=gram.device)  # the windows still iterating
+    system = _ShiftedSystem(base, u_tilde, rho, live)
     both = rhs + rhs.transpose(1, 2)
-    z = _project(start)
-    dual = torch.zeros_like(z)
+    out = _project(start)
+    z, dual = out, torch.zeros_like(out)
     for it in range(iterations):
         c = system.solve(both + 2.0 * rho.view(-1, 1, 1) * (z - dual))
         last, z = z, _project(c + dual)
@@ -87,14 +110,23 @@ def _admm(
         unit = torch.maximum(tol * se, 1e-9 * z.abs().amax((1, 2), keepdim=True))
         gap = ((c - z) / unit).abs().amax((1, 2))
         step = ((z - last) / unit).abs().amax((1, 2))
-        if bool(((gap <= 1.0) & (step <= 1.0)).all()):
-            break
+        done = (gap <= 1.0) & (step <= 1.0)
+        if bool(done.any()):
+            out = out.index_copy(0, live[done], z[done])
+            rows = ~done
+            if not bool(rows.any()):
+                return out
+            live, z, dual, both, se = live[rows], z[rows], dual[rows], both[rows], se[rows]
+            rho, gap, step = rho[rows], gap[rows], step[rows]
+            system.keep(rows)
         factor = torch.where(gap > 5.0 * step, 4.0, torch.where(step > 5.0 * gap, 0.25, 1.0))
-        if bool((factor != 1.0).any()):
-            rho = rho * factor.to(rho.dtype)
-            dual = dual / factor.to(rho.dtype).view(-1, 1, 1)  # the scaled dual follows ρ
-            system = _ShiftedSystem(base, u_tilde, rho)
-    return z
+        rows = factor != 1.0
+        if bool(rows.any()):
+            factor = factor.to(rho.dtype)
+            rho = rho * factor
+            dual = dual / factor.view(-1, 1, 1)  # the scaled dual follows ρ
+            system.update(rows, _ShiftedSystem(base, u_tilde, rho[rows], live[rows]))
+    return out.index_copy(0, live, z)
 
 
 def attractive_regression(

@@ -48,11 +48,13 @@ class _Lyapunov:
         self.lam, self.u = torch.linalg.eigh(gram)
         self.w = 1.0 / (self.lam.unsqueeze(-1) + self.lam.unsqueeze(-2))  # (B, n, n) 1/(λ_a + λ_b)
 
-    def shifted(self, rho: torch.Tensor) -> _Lyapunov:
-        """The solver of ``C(K + ρI) + (K + ρI)C = Z``, ``rho`` (B,) >= 0, from the same
-        eigenvectors (no new decomposition)."""
+    def shifted(self, rho: torch.Tensor, windows: torch.Tensor | None = None) -> _Lyapunov:
+        """The solver of ``C(K + ρI) + (K + ρI)C = Z``, ``rho`` (b,) >= 0, for the ``windows``
+        (b,) indices of the batch (None: all), from the same eigenvectors (no new
+        decomposition)."""
+        u, lam = (self.u, self.lam) if windows is None else (self.u[windows], self.lam[windows])
         out = _Lyapunov.__new__(_Lyapunov)
-        out.u, out.lam = self.u, self.lam + rho.view(-1, 1)
+        out.u, out.lam = u, lam + rho.view(-1, 1)
         out.w = 1.0 / (out.lam.unsqueeze(-1) + out.lam.unsqueeze(-2))
         return out
 

@@ -124,3 +124,16 @@ def test_default_settings_converge_on_their_own(window: str, first_order: bool) 
                                       tol=1e-9).coef  # fmt: skip
     se = _standard_errors(x, first_order)
     assert float(((default - converged) / se).abs().max()) <= 1e-2
+
+
+def test_a_window_fit_does_not_depend_on_its_batch() -> None:
+    """Each window stops on its own tolerance and balances its own penalty: fitted in a batch
+    with a slow drifting group, a consensus window gets the fit it gets alone."""
+    rng = np.random.default_rng(5)
+    n = 12
+    adj = np.triu((rng.random((n, n)) < 0.3).astype(float), 1)
+    quick = torch.from_numpy(consensus_trajectory(adj + adj.T, 60, rng))[None]
+    slow = _drifting_flock(rng, n=n, frames=60)
+    both = attractive_regression(torch.cat([quick, slow])).coef
+    alone = attractive_regression(quick).coef
+    assert torch.allclose(both[:1], alone, rtol=1e-9, atol=1e-12 * float(alone.abs().max()))
