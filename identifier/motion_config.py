@@ -48,6 +48,10 @@ class MotionConfig:
     """Feed the learned local regression (learned message functions)."""
     use_precision: bool = True
     """Feed the spectral-precision scores (fixed statistic, for i.i.d. or slow signals)."""
+    precision_min_ratio: float = 0.0
+    """Feed them only on windows of at least this many frames per robot (d >= ratio × n), zeros
+    elsewhere: a covariance of n robots from fewer frames is noise (0: every window, as the
+    checkpoints before it)."""
     use_distance: bool = True
     """Feed the window-mean distances (in units of the window's nearest-neighbour distance)."""
     reciprocal: bool = False
@@ -82,6 +86,12 @@ class MotionConfig:
             ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
             if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
                 raise ValueError(f"motion.{name} must be a finite float > 0, got {ridge!r}")
+        ratio = self.precision_min_ratio
+        ok = isinstance(ratio, int | float) and not isinstance(ratio, bool)
+        if not ok or not math.isfinite(float(ratio)) or ratio < 0:
+            raise ValueError(
+                f"motion.precision_min_ratio must be a finite float >= 0, got {ratio!r}"
+            )
         weight = self.prior_weight
         ok = isinstance(weight, int | float) and not isinstance(weight, bool)
         if not ok or not math.isfinite(float(weight)) or weight < 0:

@@ -191,9 +191,11 @@ class MotionEncoder(nn.Module):
             if x64_in is not None:
                 global_parts, global_r2 = _global_features(x64_in, cfg, x.dtype)
                 parts += global_parts
-            if cfg.use_precision:
+            if cfg.use_precision and d >= cfg.precision_min_ratio * n:
                 q = normalized_scores(spectral_precision(x)).to(x.dtype)
                 parts.append(torch.tanh(q).unsqueeze(-1))
+            elif cfg.use_precision:  # too few frames for n robots' covariance: the channel off
+                parts.append(x.new_zeros(bsz, n, n, 1))
             if cfg.use_distance:
                 tiny = 1e-6
                 scale = nn_scale.view(-1, 1, 1)

@@ -57,6 +57,7 @@ VARIANTS: dict[str, dict[str, object]] = {
     "− fixed prior (learned combination only)": {"prior_weight": 0.0},
     "− local regression": {"use_local": False, "basis": 0},
     "− spectral precision": {"use_precision": False},
+    "spectral precision on every window (not only d >= 20 n)": {"precision_min_ratio": 0.0},
     "− distances": {"use_distance": False},
     "− pair → robot rounds": {"node_rounds": 0},
 }

@@ -174,7 +174,14 @@ def test_shipped_flat_checkpoints_read_field_for_field() -> None:
         cfg = IdentifierConfig.from_dict(raw)
         if "solver_iterations" not in raw:  # written by parts (retrained): it reads back whole
             for part, stored in raw.items():  # every stored field, every part, as loaded
-                assert dataclasses.asdict(getattr(cfg, part)) == stored, (path.name, part)
+                got = dataclasses.asdict(getattr(cfg, part))
+                if part == "encoder" and isinstance(stored.get("motion"), dict):
+                    # motion fields newer than the checkpoint load at the old behaviour
+                    newer = {k: v for k, v in got["motion"].items() if k not in stored["motion"]}
+                    assert newer == {k: v for k, v in dataclasses.asdict(MotionConfig()).items()
+                                     if k in newer}, (path.name, newer)  # fmt: skip
+                    got["motion"] = {k: v for k, v in got["motion"].items() if k not in newer}
+                assert got == stored, (path.name, part)
             assert IdentifierConfig.from_dict(dataclasses.asdict(cfg)) == cfg
             flat_free.append(path.name)
             continue

@@ -140,6 +140,10 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ),
         ({"attractive": 1}, "motion.attractive must be a bool, got 1"),
         (
+            {"precision_min_ratio": -1.0},
+            "motion.precision_min_ratio must be a finite float >= 0, got -1.0",
+        ),
+        (
             {"use_global": False, "prior_weight": 0.0, "attractive": True},
             "motion.attractive = True needs use_global = True",
         ),
@@ -155,6 +159,29 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
 def test_motion_config_validates(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=re.escape(message)):
         MotionConfig(**kwargs)
+
+
+def test_the_precision_gate_zeroes_only_the_precision_channel_of_short_windows() -> None:
+    """``precision_min_ratio``: on a window with fewer than ratio × n frames the spectral
+    precision channel is zero and every other channel is unchanged; on a long enough window
+    the features are those of the ungated model, bit for bit."""
+    preset = IdentifierConfig.motion_aware()
+    gated_cfg = dataclasses.replace(preset.encoder.motion, precision_min_ratio=10.0)
+    plain_cfg = dataclasses.replace(preset.encoder.motion, precision_min_ratio=0.0)
+    torch.manual_seed(0)
+    plain = GraphIdentifier(preset.replace(encoder={"motion": plain_cfg})).eval()
+    gated = GraphIdentifier(preset.replace(encoder={"motion": gated_cfg})).eval()
+    gated.load_state_dict(plain.state_dict())
+    n = 10  # (6 robots' random walks have an all-zero precision score: nothing to gate)
+    long = _windows(1, n, 10 * n)
+    assert torch.equal(gated.encoder.features(long.float(), exact=long),
+                       plain.encoder.features(long.float(), exact=long))  # fmt: skip
+    short = _windows(1, n, 10 * n - 1)
+    a = plain.encoder.features(short.float(), exact=short)
+    b = gated.encoder.features(short.float(), exact=short)
+    changed = [c for c in range(a.shape[-1]) if not torch.equal(a[..., c], b[..., c])]
+    assert len(changed) == 1, changed
+    assert bool((b[..., changed[0]] == 0).all()) and bool((a[..., changed[0]] != 0).any())
 
 
 @pytest.mark.parametrize("reciprocal", [True, False])
