@@ -13,6 +13,15 @@ def _check_int(name: str, value: object, low: int) -> None:
         raise ValueError(f"motion.{name} must be an int >= {low}, got {value!r}")
 
 
+def _check_float(name: str, value: object, *, positive: bool) -> None:
+    """A finite real number, > 0 (``positive``) or >= 0."""
+    real = isinstance(value, int | float) and not isinstance(value, bool)
+    number = float(value) if real else math.nan  # type: ignore[arg-type]
+    if not math.isfinite(number) or number < 0 or (positive and number == 0):
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"motion.{name} must be a finite float {bound}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class MotionConfig:
     """The motion encoder's parts: fixed regressions, the learned local basis, the pair network.
@@ -77,25 +86,11 @@ class MotionConfig:
         _check_int("local_samples", self.local_samples, 3)
         _check_int("hidden", self.hidden, 1)
         _check_int("node_rounds", self.node_rounds, 0)
-        bound = self.correction_bound
-        ok = isinstance(bound, int | float) and not isinstance(bound, bool)
-        if not ok or not math.isfinite(float(bound)) or bound < 0:
-            raise ValueError(f"motion.correction_bound must be a finite float >= 0, got {bound!r}")
+        for name in ("correction_bound", "precision_min_ratio", "prior_weight"):
+            _check_float(name, getattr(self, name), positive=False)
         for name in ("local_ridge", "global_ridge"):
-            ridge = getattr(self, name)
-            ok = isinstance(ridge, int | float) and not isinstance(ridge, bool)
-            if not ok or not math.isfinite(float(ridge)) or ridge <= 0:
-                raise ValueError(f"motion.{name} must be a finite float > 0, got {ridge!r}")
-        ratio = self.precision_min_ratio
-        ok = isinstance(ratio, int | float) and not isinstance(ratio, bool)
-        if not ok or not math.isfinite(float(ratio)) or ratio < 0:
-            raise ValueError(
-                f"motion.precision_min_ratio must be a finite float >= 0, got {ratio!r}"
-            )
+            _check_float(name, getattr(self, name), positive=True)
         weight = self.prior_weight
-        ok = isinstance(weight, int | float) and not isinstance(weight, bool)
-        if not ok or not math.isfinite(float(weight)) or weight < 0:
-            raise ValueError(f"motion.prior_weight must be a finite float >= 0, got {weight!r}")
         if weight > 0 and not self.use_global:
             raise ValueError(
                 f"motion.prior_weight = {weight} does nothing with use_global = False; set "
