@@ -13,7 +13,7 @@ bias: physical formation n = 50, 500 steps, AUROC 0.68–0.72 → 0.74–0.86 (d
 Solved by ADMM whose linear step is the exact joint solve (K shifted by the penalty, O(n³) per
 iteration after an O(n⁴) set-up per penalty), warm-started from the unconstrained solution
 clipped: its rate does not depend on the window's conditioning, which on a drifting flock
-(cond ≈ 1e10) kept projected gradient at any cap it was given. Scores:
+(cond ≈ 1e10) kept the projected gradient it replaces at its 5000-step cap. Scores:
 the constrained coefficient over the unconstrained one's standard error (unit-free). Fixed
 statistic: no parameters, no gradient.
 """
@@ -147,7 +147,7 @@ def attractive_regression(
             flocking windows; the cap ends only degenerate ones).
         tol: stop once every coefficient's last step and its distance from feasibility are
             below ``tol`` of its standard error (or 1e-9 of the largest coefficient where the
-            standard errors vanish), checked every 10 steps for the whole batch.
+            standard errors vanish), checked every 10 steps; each window stops on its own.
 
     Returns:
         A :class:`identifier.motion.Regression`: ``coef`` (B, n, n) symmetric, off-diagonal

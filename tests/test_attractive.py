@@ -109,7 +109,11 @@ def test_default_settings_converge_on_their_own(window: str, first_order: bool) 
     """At the default cap and tolerance the fit stops on its own (a 50x larger cap gives the
     same bits) and lies within 1e-2 standard errors of the fit converged to 1e-9 — on a short
     consensus window and on a drifting group, whose near-singular Gram matrix kept projected
-    gradient at its 5000-step cap (Gram condition ≈ 1e10 on flocking windows)."""
+    gradient at its 5000-step cap (Gram condition ≈ 1e10 on flocking windows). The bound is in
+    standard errors, the unit of the t-statistics the encoder reads and of the solver's
+    tolerance; the projected-gradient version of this test asked for 1e-5 of the largest
+    coefficient, which the default tolerance does not give (measured on the consensus window:
+    3.5e-6 against 1.5e-7) and which says nothing about the features."""
     rng = np.random.default_rng(3)
     if window == "consensus":
         n = 12
