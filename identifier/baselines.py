@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from identifier import motion, motion_attractive, motion_reciprocal
+from identifier import motion, motion_attractive, motion_equal_gain, motion_reciprocal
 from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
 from identifier.precision import normalized_scores
 from identifier.precision import spectral_precision as _precision_scores
@@ -298,3 +298,30 @@ def attractive_regression(
     x, squeeze = _batched(traj)
     coef = motion_attractive.attractive_regression(x, ridge=ridge, first_order=first_order).coef
     return _coupling_scores(coef, squeeze)
+
+
+def equal_gain_posterior(
+    traj: torch.Tensor, ridge: float = 1e-10, *, first_order: bool = False
+) -> torch.Tensor:
+    """Edges of the joint reciprocal fit under one gain shared by every edge.
+
+    :func:`identifier.motion_equal_gain.equal_gain_posterior`: the mean-field posterior of each
+    pair being an edge when every edge has the window's gain k (formation stiffness, consensus
+    step, spring constant) and the rest none. Scores: the log-odds shifted to start at 0 and
+    normalised by the mean of the ⌈n/2⌉ strongest pairs (the log-odds rank pairs that the
+    probabilities would tie at 0 or 1).
+
+    Args:
+        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
+        ridge: Tikhonov weight of the joint fit it starts from.
+        first_order: the next step instead of the acceleration as the target.
+
+    Returns:
+        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
+    """
+    x, squeeze = _batched(traj)
+    logit = motion_equal_gain.equal_gain_posterior(x, ridge=ridge, first_order=first_order).logit
+    n = logit.shape[-1]
+    off = offdiag_mask(n, dtype=logit.dtype, device=logit.device)
+    low = (logit + off.logical_not() * logit.abs().amax()).amin((1, 2), keepdim=True)
+    return _coupling_scores((logit - low) * off, squeeze)

@@ -149,15 +149,16 @@ class IdentifierConfig:
     def motion_aware(cls) -> IdentifierConfig:
         """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
         any frame spacing; motion evidence (per-robot, reciprocal and attractive regressions,
-        learned local messages), the spectral-precision statistic on windows of at least 20
-        frames per robot, the distance statistics, a pair network, Algorithm 1 and the pairwise
-        calibration φ(w, Y)."""
+        the attractive fits' equal-gain edge posteriors, learned local messages), the
+        spectral-precision statistic on windows of at least 20 frames per robot, the distance
+        statistics, a pair network, Algorithm 1 and the pairwise calibration φ(w, Y)."""
         return cls(
             encoder=EncoderConfig(
                 kind="motion",
                 motion=MotionConfig(
                     reciprocal=True,
                     attractive=True,
+                    equal_gain=True,
                     global_ridge=1e-10,
                     correction_bound=4.0,
                     precision_min_ratio=20.0,

@@ -23,7 +23,7 @@ from __future__ import annotations
 import torch
 
 from identifier.motion import Regression
-from identifier.motion_reciprocal import _Lyapunov, _RankOne, reciprocal_fit
+from identifier.motion_reciprocal import Systems, _Lyapunov, _RankOne, reciprocal_fit
 
 __all__ = ["attractive_fit", "attractive_regression"]
 
@@ -168,15 +168,16 @@ def attractive_fit(
     first_order: bool = False,
     iterations: int = 2000,
     tol: float = 1e-4,
-) -> tuple[Regression, Regression]:
-    """:func:`attractive_regression` and the unconstrained reciprocal regression it starts
-    from (:func:`identifier.motion_reciprocal.reciprocal_regression`, the same bits), both
-    from one set of normal equations."""
+) -> tuple[Regression, Regression, Systems]:
+    """:func:`attractive_regression`, the unconstrained reciprocal regression it starts
+    from (:func:`identifier.motion_reciprocal.reciprocal_regression`, the same bits) and their
+    normal equations (:class:`identifier.motion_reciprocal.Systems`), from one solve."""
     if not (isinstance(iterations, int) and iterations >= 1):
         raise ValueError(f"iterations must be an int >= 1, got {iterations!r}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
-    free, se, (gram, rhs, u_tilde) = reciprocal_fit(x, ridge=ridge, first_order=first_order)
+    free, se, systems = reciprocal_fit(x, ridge=ridge, first_order=first_order)
+    gram, rhs, u_tilde, _ = systems
     n = gram.shape[1]
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1).view(-1, 1, 1)
@@ -189,4 +190,4 @@ def attractive_fit(
     coef = 0.5 * (coef + coef.transpose(1, 2))
     if not bool(torch.isfinite(coef).all()):
         raise FloatingPointError("attractive_regression produced non-finite coefficients")
-    return Regression(coef, coef / se, free.residual_rms, free.r2), free
+    return Regression(coef, coef / se, free.residual_rms, free.r2), free, systems

@@ -71,6 +71,10 @@ class MotionConfig:
     """Also feed the attractive reciprocal regressions (the joint solve with ``c_ij = c_ji >= 0``,
     :mod:`identifier.motion_attractive`) and take the fixed prior from the attractive
     acceleration regression; needs ``use_global``. False: the checkpoints before it."""
+    equal_gain: bool = False
+    """Also feed the equal-gain posteriors (the attractive fits' edge log-odds when every edge
+    shares one gain, :mod:`identifier.motion_equal_gain`), acceleration and first order; needs
+    ``attractive``. False: the checkpoints before it."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
     correction_bound: float = 0.0
@@ -103,6 +107,7 @@ class MotionConfig:
             "use_distance",
             "reciprocal",
             "attractive",
+            "equal_gain",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")
@@ -120,6 +125,11 @@ class MotionConfig:
             raise ValueError(
                 "motion.attractive = True needs use_global = True (the attractive regressions "
                 "are global regressions), got use_global = False"
+            )
+        if self.equal_gain and not self.attractive:
+            raise ValueError(
+                "motion.equal_gain = True needs attractive = True (the posterior starts from the "
+                "attractive fits), got attractive = False"
             )
         if self.basis > 0 and not self.use_local:
             raise ValueError(

@@ -5,8 +5,9 @@ Blocks (each pair feature is symmetrised as ``F_ij + F_ji`` and ``|F_ij − F_ji
 1. **fixed statistics** (no parameters, :mod:`identifier.motion`, :mod:`identifier.precision`):
    t-statistics of the global acceleration regression (second differences on every position and
    the own velocity) and of its first-order variant, per direction and pooled (t_ij + t_ji); the
-   spectral-precision scores; window-mean and minimum distances in units of the window's
-   nearest-neighbour distance;
+   joint reciprocal and attractive fits and their equal-gain edge log-odds
+   (:mod:`identifier.motion_equal_gain`); the spectral-precision scores; window-mean and
+   minimum distances in units of the window's nearest-neighbour distance;
 2. **learned local regression**: robot i's acceleration regressed on one learned message per
    candidate, ``g(r_ij)Δx_ij + h(r_ij)Δv_ij``, for its k nearest robots, with message functions
    g, h of the distance learned end to end (the law's shape, e.g. flocking's bump-weighted
@@ -41,6 +42,7 @@ from identifier.motion import (
 )
 from identifier.motion_attractive import attractive_fit
 from identifier.motion_config import MotionConfig
+from identifier.motion_equal_gain import equal_gain_fit
 from identifier.motion_local import MessageBasis, local_regression, nearest, scatter_pairs
 from identifier.motion_pairs import CONTEXT, PairNetwork
 from identifier.motion_reciprocal import reciprocal_regression
@@ -85,6 +87,8 @@ def pair_feature_count(cfg: MotionConfig) -> int:
         width += 2  # the reciprocal acceleration and velocity regressions (symmetric)
     if cfg.attractive:
         width += 2  # the same under c_ij >= 0
+    if cfg.equal_gain:
+        width += 2  # their equal-gain edge log-odds
     if cfg.use_local:
         messages = cfg.basis if cfg.basis > 0 else 2
         width += 2 * messages + 1  # t-statistics symmetrised + candidate count
@@ -101,7 +105,8 @@ def _global_features(
     """(B, n, d, s) float64 standardised windows -> the global regressions' pair features
     (per-robot t-statistics symmetrised, their pooled evidence t_ij + t_ji and, with
     ``cfg.reciprocal``, the reciprocal regressions' t-statistics, and with ``cfg.attractive``
-    those of the attractive ones), in ``dtype``, and the
+    those of the attractive ones, with ``cfg.equal_gain`` their equal-gain log-odds), in
+    ``dtype``, and the
     acceleration regression's mean R² (B,)."""
     fit = acceleration_regression(x64, ridge=cfg.global_ridge)
     vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
@@ -109,8 +114,8 @@ def _global_features(
     # the pooled evidence of both equations, t_ij + t_ji, before any squashing
     parts = [_symmetric(_slog(stacked)), _slog(stacked + stacked.transpose(1, 2))]
     if cfg.attractive:  # one solve gives both: the attractive fit starts from the reciprocal one
-        acc, acc_free = attractive_fit(x64, ridge=cfg.global_ridge)
-        vel, vel_free = attractive_fit(x64, ridge=cfg.global_ridge, first_order=True)
+        acc, acc_free, acc_sys = attractive_fit(x64, ridge=cfg.global_ridge)
+        vel, vel_free, vel_sys = attractive_fit(x64, ridge=cfg.global_ridge, first_order=True)
     elif cfg.reciprocal:
         acc_free = reciprocal_regression(x64, ridge=cfg.global_ridge)
         vel_free = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True)
@@ -118,6 +123,10 @@ def _global_features(
         parts.append(_slog(torch.stack((acc_free.tstat, vel_free.tstat), dim=-1).to(dtype)))
     if cfg.attractive:
         parts.append(_slog(torch.stack((acc.tstat, vel.tstat), dim=-1).to(dtype)))
+    if cfg.equal_gain:
+        acc_eg = equal_gain_fit(acc_free.coef, acc_sys, acc.tstat).logit
+        vel_eg = equal_gain_fit(vel_free.coef, vel_sys, vel.tstat).logit
+        parts.append(_slog(torch.stack((acc_eg, vel_eg), dim=-1).to(dtype)))
     return parts, fit.r2.mean(-1).to(dtype)
 
 

@@ -28,11 +28,29 @@ coefficients' variances).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 
 from identifier.motion import Regression, finite_differences
 
-__all__ = ["reciprocal_fit", "reciprocal_regression"]
+__all__ = ["Systems", "reciprocal_fit", "reciprocal_regression"]
+
+
+class Systems(NamedTuple):
+    """The centred normal equations of the joint fit (see ``_systems``).
+
+    Attributes:
+        gram: (B, n, n) K, the positions' Gram matrix (no ridge).
+        rhs: (B, n, n) H, ``H_ij = <target_i, x_j>`` with the own velocity partialled out.
+        u_tilde: (B, n, n) ũ (row i: <v_i, x_j> / |v_i|), or None for first-order fits.
+        sigma2: (B,) the pooled residual variance of the unconstrained fit, in target units².
+    """
+
+    gram: torch.Tensor
+    rhs: torch.Tensor
+    u_tilde: torch.Tensor | None
+    sigma2: torch.Tensor
 
 
 def _centre_axes(a: torch.Tensor) -> torch.Tensor:
@@ -156,10 +174,10 @@ def reciprocal_regression(
 
 def reciprocal_fit(
     x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False
-) -> tuple[Regression, torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]]:
+) -> tuple[Regression, torch.Tensor, Systems]:
     """:func:`reciprocal_regression`, its coefficients' standard errors (B, n, n) and the
-    centred normal equations it solved: K (B, n, n), H (B, n, n) and ũ (B, n, n) or None
-    (see ``_systems``), for fits under constraints on the same equations."""
+    centred normal equations it solved (:class:`Systems`), for fits under constraints or
+    priors on the same equations."""
     if x.dim() != 4 or x.shape[1] < 2:
         raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
     if not ridge >= 0:
@@ -192,4 +210,4 @@ def reciprocal_fit(
     se = (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
     r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)
     fitted = Regression(coef, coef / se, (rss / (frames * x.shape[3])).sqrt(), r2)
-    return fitted, se, (gram, rhs, u_tilde)
+    return fitted, se, Systems(gram, rhs, u_tilde, sigma2)

@@ -1,0 +1,175 @@
+"""The equal-gain posterior: the joint reciprocal fit with every edge sharing one gain.
+
+Many controllers weight every link alike: a formation controller's stiffness k_p, a consensus
+step ε, a spring network's k. In the joint model of :mod:`identifier.motion_reciprocal`
+(``target_i(t) = Σ_j c_ij x_j(t) + b_i vel_i(t) + o_i``, ``C = Cᵀ``) that is ``c_ij = k z_ij``
+for j ≠ i with z_ij ∈ {0, 1}: each pair is either an edge of the window's gain k or nothing.
+Under that prior, with an edge rate p, the posterior probability of each edge is the
+Bayes-optimal ranking; the unconstrained and attractive fits, which let every coefficient take
+any value, spend their evidence estimating n(n − 1)/2 gains instead of one.
+
+Computed by mean-field variational EM on the exact Gaussian likelihood of the fit (its
+quadratic form in the unique coefficients, never formed: each sweep applies it in O(n³)):
+q_ij ≈ P(z_ij = 1 | window), the own coefficients c_ii at their conditional optimum, and the
+window's k and p re-estimated every sweep. Started from the attractive fit (q = σ(t − 2)).
+Fixed statistic: no parameters, no gradient.
+
+Measured (FormationEnv n = 50, 3 windows per p, /tmp scratch then ``swarmgraph evaluate``):
+AUROC 0.80 / 0.75 / 0.69 at p = 0.1 / 0.2 / 0.4 with 250 steps against the attractive fit's
+0.71 / 0.67 / 0.65; with 2000 steps at p = 0.4, 0.941 against a Gibbs sampler of the exact
+posterior (known k and p) at 0.941.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from identifier.motion_attractive import attractive_fit
+from identifier.motion_reciprocal import Systems
+
+__all__ = ["EqualGain", "equal_gain_fit", "equal_gain_posterior"]
+
+
+@dataclass(frozen=True)
+class EqualGain:
+    """The equal-gain posterior of one batch of windows.
+
+    Attributes:
+        logit: (B, n, n) symmetric log-odds of each pair being an edge (0 on the diagonal).
+        prob: (B, n, n) the mean-field edge probabilities σ(logit) (0 on the diagonal).
+        gain: (B,) the window's shared gain k, in (target units) per (position unit).
+        rate: (B,) the window's edge rate p (fraction of pairs).
+    """
+
+    logit: torch.Tensor
+    prob: torch.Tensor
+    gain: torch.Tensor
+    rate: torch.Tensor
+
+
+def _hessian(c: torch.Tensor, sys: Systems) -> torch.Tensor:
+    """The fit's quadratic form (over σ², in unique coordinates) applied to symmetric (B, n, n)
+    coefficients: ``R + Rᵀ`` off the diagonal and ``R_ii`` on it, where row i of R is robot i's
+    Gram matrix ``K − ũ_i ũ_iᵀ`` applied to row i of ``c``."""
+    r = c @ sys.gram
+    if sys.u_tilde is not None:
+        r = r - (c * sys.u_tilde).sum(-1, keepdim=True) * sys.u_tilde
+    diag = torch.diagonal(r, dim1=1, dim2=2)
+    return r + r.transpose(1, 2) - torch.diag_embed(diag)
+
+
+def _pair_curvature(sys: Systems) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, n, n) the quadratic form's diagonal for each pair (i, j), i ≠ j (0 on the diagonal),
+    and (B, n) its diagonal for each own coefficient c_ii."""
+    k_diag = torch.diagonal(sys.gram, dim1=1, dim2=2)
+    pair = k_diag.unsqueeze(1) + k_diag.unsqueeze(2)
+    own = k_diag
+    if sys.u_tilde is not None:
+        sq = sys.u_tilde.pow(2)
+        pair = pair - sq - sq.transpose(1, 2)
+        own = own - torch.diagonal(sq, dim1=1, dim2=2)
+    eye = torch.eye(pair.shape[1], dtype=pair.dtype, device=pair.device)
+    # floored at 1e-9 of the largest position variance: a robot whose position its own
+    # velocity explains (a straight run) leaves ~0 curvature, which rounding can make negative
+    floor = (1e-9 * k_diag.amax(-1, keepdim=True)).clamp_min(torch.finfo(pair.dtype).tiny)
+    return torch.maximum(pair, floor.unsqueeze(-1)) * (1 - eye), torch.maximum(own, floor)
+
+
+def equal_gain_posterior(
+    x: torch.Tensor, *, ridge: float = 1e-10, first_order: bool = False, sweeps: int = 50
+) -> EqualGain:
+    """The equal-gain edge posterior of (B, n, d, s) position windows (any units and frame
+    spacing, d >= 3; float64 advised): the joint reciprocal fit and its attractive solve
+    (:func:`identifier.motion_attractive.attractive_fit`, ``ridge`` and ``first_order`` as
+    there), then :func:`equal_gain_fit`."""
+    attractive, free, systems = attractive_fit(x, ridge=ridge, first_order=first_order)
+    return equal_gain_fit(free.coef, systems, attractive.tstat, sweeps=sweeps)
+
+
+def equal_gain_fit(
+    free_coef: torch.Tensor,
+    sys: Systems,
+    start: torch.Tensor,
+    *,
+    sweeps: int = 50,
+    damping: float = 0.5,
+) -> EqualGain:
+    """Mean-field edge posterior of the joint fit under one shared gain.
+
+    Args:
+        free_coef: (B, n, n) the unconstrained reciprocal coefficients (their diagonal starts
+            the own coefficients).
+        sys: the fit's normal equations and pooled residual variance
+            (:func:`identifier.motion_reciprocal.reciprocal_fit`).
+        start: (B, n, n) t-statistics to start from (the attractive fit's): q = σ(t − 2).
+        sweeps: damped parallel mean-field sweeps (measured on formation windows: AUROC within
+            0.002 of 800 sweeps from 25 on).
+        damping: weight of each sweep's new probabilities, in (0, 1].
+
+    Returns:
+        An :class:`EqualGain`.
+
+    Raises:
+        ValueError: a bad sweep count or damping.
+        FloatingPointError: non-finite log-odds.
+    """
+    if not (isinstance(sweeps, int) and sweeps >= 1):
+        raise ValueError(f"sweeps must be an int >= 1, got {sweeps!r}")
+    if not 0 < damping <= 1:
+        raise ValueError(f"damping must be in (0, 1], got {damping}")
+    n = free_coef.shape[1]
+    off = 1 - torch.eye(n, dtype=free_coef.dtype, device=free_coef.device)
+    pairs = n * (n - 1)
+    s2 = sys.sigma2.view(-1, 1, 1)
+    h = sys.rhs + sys.rhs.transpose(1, 2)
+    h = h * off + torch.diag_embed(torch.diagonal(sys.rhs, dim1=1, dim2=2))
+    m_pair, m_own = _pair_curvature(sys)
+    q = torch.sigmoid(start - 2.0) * off
+    own = torch.diagonal(free_coef, dim1=1, dim2=2).clone()
+    # the gain stays within [1e-3, 2] x the largest unconstrained pair coefficient: where the
+    # window leaves the likelihood flat along q (fewer equations than coefficients, noise-free)
+    # its maximiser runs off to 0 or to overflow
+    top = (free_coef.abs() * off).amax((1, 2), keepdim=True)
+    bounds = (1e-3 * top, 2.0 * top)
+    gain = _gain(q, own, h, m_pair, sys, bounds, start_coef=free_coef)
+    logit = torch.zeros_like(q)
+    for _ in range(sweeps):
+        rate = (q.sum((1, 2)) / pairs).clamp(1.0 / pairs, 1.0 - 1.0 / pairs).view(-1, 1, 1)
+        # the own coefficients at their optimum given the edges (each sits in one equation)
+        grad = _hessian(gain * q + torch.diag_embed(own), sys) - h
+        own = own - torch.diagonal(grad, dim1=1, dim2=2) / m_own
+        grad = _hessian(gain * q + torch.diag_embed(own), sys) - h
+        # log-odds of z_ij = 1 against 0, the other pairs at their means
+        without = grad - m_pair * gain * q
+        logit = torch.log(rate / (1 - rate)) - gain * (without + 0.5 * gain * m_pair) / s2
+        logit = logit * off
+        q = (1 - damping) * q + damping * torch.sigmoid(logit) * off
+        gain = _gain(q, own, h, m_pair, sys, bounds)
+    if not bool(torch.isfinite(logit).all()):
+        raise FloatingPointError("equal_gain_fit produced non-finite log-odds")
+    return EqualGain(logit, torch.sigmoid(logit) * off, gain.view(-1), q.sum((1, 2)) / pairs)
+
+
+def _gain(
+    q: torch.Tensor,
+    own: torch.Tensor,
+    h: torch.Tensor,
+    m_pair: torch.Tensor,
+    sys: Systems,
+    bounds: tuple[torch.Tensor, torch.Tensor],
+    start_coef: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """(B, 1, 1) the gain k maximising the expected likelihood given the edge probabilities
+    q and the own coefficients, within ``bounds`` ((B, 1, 1) each; ``start_coef``: the
+    q-weighted mean of those coefficients instead, to start)."""
+    tiny = torch.finfo(q.dtype).tiny
+    if start_coef is not None:
+        gain = (start_coef * q).sum((1, 2)) / q.sum((1, 2)).clamp_min(tiny)
+    else:
+        num = ((h - _hessian(torch.diag_embed(own), sys)) * q).sum((1, 2))
+        den = (_hessian(q, sys) * q).sum((1, 2)) + (m_pair * q * (1 - q)).sum((1, 2))
+        gain = num / den.clamp_min(tiny)
+    low, high = bounds
+    return torch.minimum(torch.maximum(gain.view(-1, 1, 1), low), high).clamp_min(tiny)
