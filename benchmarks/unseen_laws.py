@@ -106,6 +106,10 @@ def methods(checkpoints: list[str]) -> dict[str, Callable[[torch.Tensor], torch.
     out["attractive_regression_first_order"] = lambda x: baselines.attractive_regression(
         x, first_order=True
     )
+    out["equal_gain_posterior"] = baselines.equal_gain_posterior
+    out["equal_gain_posterior_first_order"] = lambda x: baselines.equal_gain_posterior(
+        x, first_order=True
+    )
     out["spectral_precision"] = baselines.spectral_precision
     out["neg_mean_distance"] = baselines.neg_mean_distance
     return out

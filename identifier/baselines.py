@@ -9,28 +9,15 @@ import math
 
 import torch
 
-from identifier import motion, motion_attractive, motion_equal_gain, motion_reciprocal
-from identifier.edges import check_finite, offdiag_mask, pairwise_sq_dists
+from identifier import motion
+from identifier.baselines_common import _batched, _coupling_scores, _out
+from identifier.baselines_joint import attractive_regression as attractive_regression
+from identifier.baselines_joint import equal_gain_posterior as equal_gain_posterior
+from identifier.baselines_joint import reciprocal_regression as reciprocal_regression
+from identifier.edges import pairwise_sq_dists
 from identifier.precision import normalized_scores
 from identifier.precision import spectral_precision as _precision_scores
 from identifier.solver import solve_graph
-
-
-def _batched(traj: torch.Tensor) -> tuple[torch.Tensor, bool]:
-    if not isinstance(traj, torch.Tensor) or traj.dim() not in (3, 4):
-        shape = tuple(traj.shape) if isinstance(traj, torch.Tensor) else type(traj)
-        raise ValueError(f"traj must be an (n, d, s) or (B, n, d, s) tensor, got {shape}")
-    check_finite(traj, "traj")
-    x = traj if traj.dim() == 4 else traj.unsqueeze(0)
-    if not x.is_floating_point():
-        x = x.double()
-    return x, traj.dim() == 3
-
-
-def _out(adj: torch.Tensor, squeeze: bool) -> torch.Tensor:
-    adj = 0.5 * (adj + adj.transpose(-1, -2))
-    adj = adj * offdiag_mask(adj.shape[-1], dtype=adj.dtype, device=adj.device)
-    return adj.squeeze(0) if squeeze else adj
 
 
 def mean_sq_dists(traj: torch.Tensor) -> torch.Tensor:
@@ -157,19 +144,6 @@ def neg_mean_distance(traj: torch.Tensor) -> torch.Tensor:
     return _out(torch.exp(-dist), squeeze)
 
 
-def _top_normalised(scores: torch.Tensor) -> torch.Tensor:
-    """Non-negative part of symmetric scores divided by the mean of the ⌈n/2⌉ largest pairs
-    (unit-free; edges of a binary graph with at least ⌈n/2⌉ edges sit near 1)."""
-    return normalized_scores(scores.clamp_min(0.0))
-
-
-def _coupling_scores(pair: torch.Tensor, squeeze: bool) -> torch.Tensor:
-    """(B, n, n) symmetric pair couplings -> the regression baselines' scores: diagonal dropped,
-    :func:`_top_normalised`, symmetric and zero-diagonal (:func:`_out`)."""
-    pair = pair * offdiag_mask(pair.shape[-1], dtype=pair.dtype, device=pair.device)
-    return _out(_top_normalised(pair), squeeze)
-
-
 def acceleration_regression(
     traj: torch.Tensor,
     ridge: float = 1e-6,
@@ -245,83 +219,3 @@ def partial_correlation_centred(traj: torch.Tensor) -> torch.Tensor:
     diag = torch.diagonal(prec, dim1=1, dim2=2).clamp_min(torch.finfo(prec.dtype).tiny)
     pcorr = (-prec / torch.sqrt(diag.unsqueeze(2) * diag.unsqueeze(1))).abs()
     return _out(pcorr, squeeze)
-
-
-def reciprocal_regression(
-    traj: torch.Tensor,
-    ridge: float = 1e-10,
-    *,
-    signed: bool = True,
-    first_order: bool = False,
-) -> torch.Tensor:
-    """Influence of j on i with every robot's equation solved jointly and ``c_ij = c_ji``.
-
-    The reciprocal counterpart of :func:`acceleration_regression`
-    (:func:`identifier.motion_reciprocal.reciprocal_regression`): one coefficient per pair,
-    shared by robot i's and robot j's equations, so short or slow windows that leave each
-    robot's own equation underdetermined can still pin the graph down. Scores: the coefficient
-    (``signed``: attraction counts as an edge) or its absolute value, normalised by the mean
-    of the ⌈n/2⌉ strongest pairs.
-
-    Args:
-        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
-        ridge: Tikhonov weight on the normalised joint normal equations.
-        signed: keep the coefficients' sign (else absolute values).
-        first_order: the next step instead of the acceleration as the target.
-
-    Returns:
-        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
-    """
-    x, squeeze = _batched(traj)  # the regression refuses a negative ridge itself
-    coef = motion_reciprocal.reciprocal_regression(x, ridge=ridge, first_order=first_order).coef
-    return _coupling_scores(coef if signed else coef.abs(), squeeze)
-
-
-def attractive_regression(
-    traj: torch.Tensor, ridge: float = 1e-10, *, first_order: bool = False
-) -> torch.Tensor:
-    """Influence of j on i from the joint solve with ``c_ij = c_ji >= 0`` (attraction only).
-
-    :func:`identifier.motion_attractive.attractive_regression`: the reciprocal regression
-    under the sign every attractive law obeys (formation springs, consensus, spring networks).
-    Scores: the coefficient, normalised by the mean of the ⌈n/2⌉ strongest pairs (non-edges
-    mostly exactly 0).
-
-    Args:
-        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
-        ridge: Tikhonov weight on the normalised joint normal equations.
-        first_order: the next step instead of the acceleration as the target.
-
-    Returns:
-        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
-    """
-    x, squeeze = _batched(traj)
-    coef = motion_attractive.attractive_regression(x, ridge=ridge, first_order=first_order).coef
-    return _coupling_scores(coef, squeeze)
-
-
-def equal_gain_posterior(
-    traj: torch.Tensor, ridge: float = 1e-10, *, first_order: bool = False
-) -> torch.Tensor:
-    """Edges of the joint reciprocal fit under one gain shared by every edge.
-
-    :func:`identifier.motion_equal_gain.equal_gain_posterior`: the mean-field posterior of each
-    pair being an edge when every edge has the window's gain k (formation stiffness, consensus
-    step, spring constant) and the rest none. Scores: the log-odds shifted to start at 0 and
-    normalised by the mean of the ⌈n/2⌉ strongest pairs (the log-odds rank pairs that the
-    probabilities would tie at 0 or 1).
-
-    Args:
-        traj: (n, d, s) or (B, n, d, s) positions, d >= 3 (float64 advised).
-        ridge: Tikhonov weight of the joint fit it starts from.
-        first_order: the next step instead of the acceleration as the target.
-
-    Returns:
-        (n, n) or (B, n, n) non-negative scores, symmetric, zero diagonal.
-    """
-    x, squeeze = _batched(traj)
-    logit = motion_equal_gain.equal_gain_posterior(x, ridge=ridge, first_order=first_order).logit
-    n = logit.shape[-1]
-    off = offdiag_mask(n, dtype=logit.dtype, device=logit.device)
-    low = (logit + off.logical_not() * logit.abs().amax()).amin((1, 2), keepdim=True)
-    return _coupling_scores((logit - low) * off, squeeze)

@@ -115,16 +115,14 @@ def equal_gain_fit(
         ValueError: a bad sweep count or damping.
         FloatingPointError: non-finite log-odds.
     """
-    if not (isinstance(sweeps, int) and sweeps >= 1):
-        raise ValueError(f"sweeps must be an int >= 1, got {sweeps!r}")
-    if not 0 < damping <= 1:
-        raise ValueError(f"damping must be in (0, 1], got {damping}")
+    _check_settings(sweeps, damping)
     n = free_coef.shape[1]
     off = 1 - torch.eye(n, dtype=free_coef.dtype, device=free_coef.device)
     pairs = n * (n - 1)
     s2 = sys.sigma2.view(-1, 1, 1)
-    h = sys.rhs + sys.rhs.transpose(1, 2)
-    h = h * off + torch.diag_embed(torch.diagonal(sys.rhs, dim1=1, dim2=2))
+    h = (sys.rhs + sys.rhs.transpose(1, 2)) * off + torch.diag_embed(
+        torch.diagonal(sys.rhs, dim1=1, dim2=2)
+    )  # the linear term in unique coordinates (both equations of a pair, one of an own term)
     m_pair, m_own = _pair_curvature(sys)
     q = torch.sigmoid(start - 2.0) * off
     own = torch.diagonal(free_coef, dim1=1, dim2=2).clone()
@@ -144,12 +142,19 @@ def equal_gain_fit(
         # log-odds of z_ij = 1 against 0, the other pairs at their means
         without = grad - m_pair * gain * q
         logit = torch.log(rate / (1 - rate)) - gain * (without + 0.5 * gain * m_pair) / s2
-        logit = logit * off
+        logit = 0.5 * (logit + logit.transpose(1, 2)) * off  # symmetric, not only to rounding
         q = (1 - damping) * q + damping * torch.sigmoid(logit) * off
         gain = _gain(q, own, h, m_pair, sys, bounds)
     if not bool(torch.isfinite(logit).all()):
         raise FloatingPointError("equal_gain_fit produced non-finite log-odds")
     return EqualGain(logit, torch.sigmoid(logit) * off, gain.view(-1), q.sum((1, 2)) / pairs)
+
+
+def _check_settings(sweeps: object, damping: object) -> None:
+    if isinstance(sweeps, bool) or not (isinstance(sweeps, int) and sweeps >= 1):
+        raise ValueError(f"sweeps must be an int >= 1, got {sweeps!r}")
+    if not (isinstance(damping, int | float) and 0 < damping <= 1):
+        raise ValueError(f"damping must be in (0, 1], got {damping!r}")
 
 
 def _gain(

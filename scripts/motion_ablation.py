@@ -48,11 +48,17 @@ VARIANTS: dict[str, dict[str, object]] = {
         "prior_weight": 0.0,
         "reciprocal": False,
         "attractive": False,
+        "equal_gain": False,
     },
-    "− attractive regressions (prior from the reciprocal one)": {"attractive": False},
+    "− equal-gain posteriors": {"equal_gain": False},
+    "− attractive regressions (prior from the reciprocal one)": {
+        "attractive": False,
+        "equal_gain": False,
+    },
     "− reciprocal and attractive regressions (prior from the per-robot ones)": {
         "reciprocal": False,
         "attractive": False,
+        "equal_gain": False,
     },
     "− fixed prior (learned combination only)": {"prior_weight": 0.0},
     "− local regression": {"use_local": False, "basis": 0},
@@ -131,6 +137,7 @@ def main() -> None:
         "acceleration_regression (alone)": baselines.acceleration_regression,
         "reciprocal_regression (alone)": lambda x: baselines.reciprocal_regression(x.double()),
         "attractive_regression (alone)": lambda x: baselines.attractive_regression(x.double()),
+        "equal_gain_posterior (alone)": lambda x: baselines.equal_gain_posterior(x.double()),
         "spectral_precision (alone)": baselines.spectral_precision,
         "neg_mean_distance (alone)": baselines.neg_mean_distance,
     }

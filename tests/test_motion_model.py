@@ -139,6 +139,8 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
             "motion.reciprocal = True needs use_global = True",
         ),
         ({"attractive": 1}, "motion.attractive must be a bool, got 1"),
+        ({"equal_gain": 1}, "motion.equal_gain must be a bool, got 1"),
+        ({"equal_gain": True}, "motion.equal_gain = True needs attractive = True"),
         (
             {"precision_min_ratio": -1.0},
             "motion.precision_min_ratio must be a finite float >= 0, got -1.0",

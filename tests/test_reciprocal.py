@@ -129,10 +129,15 @@ def test_reciprocal_regression_refuses_bad_input() -> None:
 
 
 @pytest.mark.parametrize(
-    "baseline", [baselines.reciprocal_regression, baselines.attractive_regression]
+    "baseline",
+    [
+        baselines.reciprocal_regression,
+        baselines.attractive_regression,
+        baselines.equal_gain_posterior,
+    ],
 )
 def test_joint_baselines_rank_the_consensus_graph(baseline: Callable[..., torch.Tensor]) -> None:
-    """Both joint regressions (unconstrained and attractive) as baselines: symmetric,
+    """The joint regressions (unconstrained, attractive, equal-gain) as baselines: symmetric,
     non-negative, zero-diagonal scores that rank a consensus graph perfectly."""
     rng = np.random.default_rng(2)
     n = 8

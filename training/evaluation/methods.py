@@ -62,6 +62,8 @@ def default_params(protocol: str) -> dict[str, dict[str, Any]]:
         "reciprocal_regression_first_order": {"ridge": 1e-10, "signed": True},
         "attractive_regression": {"ridge": 1e-10},
         "attractive_regression_first_order": {"ridge": 1e-10},
+        "equal_gain_posterior": {"ridge": 1e-10},
+        "equal_gain_posterior_first_order": {"ridge": 1e-10},
         "spectral_precision_thresholded": {"threshold": 0.5},
     }
 
@@ -109,6 +111,12 @@ def baseline_methods(
         ),
         "attractive_regression_first_order": lambda x: baselines.attractive_regression(
             x.double(), **prm["attractive_regression_first_order"], first_order=True
+        ),
+        "equal_gain_posterior": lambda x: baselines.equal_gain_posterior(
+            x.double(), **prm["equal_gain_posterior"]
+        ),
+        "equal_gain_posterior_first_order": lambda x: baselines.equal_gain_posterior(
+            x.double(), **prm["equal_gain_posterior_first_order"], first_order=True
         ),
         "spectral_precision": baselines.spectral_precision,
         "spectral_precision_thresholded": lambda x: baselines.spectral_precision(

@@ -47,6 +47,8 @@ GRIDS: dict[str, dict[str, tuple[Any, ...]]] = {
     },
     "attractive_regression": {"ridge": (1e-10, 1e-8, 1e-6, 1e-4)},
     "attractive_regression_first_order": {"ridge": (1e-10, 1e-8, 1e-6, 1e-4)},
+    "equal_gain_posterior": {"ridge": (1e-10, 1e-6)},
+    "equal_gain_posterior_first_order": {"ridge": (1e-10, 1e-6)},
     "spectral_precision_thresholded": {"threshold": (0.3, 0.5, 0.7)},
 }
 """The values tried for each baseline's free parameters (the full product)."""
