@@ -124,8 +124,8 @@ def _global_features(
     if cfg.attractive:
         parts.append(_slog(torch.stack((acc.tstat, vel.tstat), dim=-1).to(dtype)))
     if cfg.equal_gain:
-        acc_eg = equal_gain_fit(acc_free.coef, acc_sys, acc.tstat).logit
-        vel_eg = equal_gain_fit(vel_free.coef, vel_sys, vel.tstat).logit
+        acc_eg = equal_gain_fit(acc_free.coef, acc_sys, acc.coef, acc.tstat).logit
+        vel_eg = equal_gain_fit(vel_free.coef, vel_sys, vel.coef, vel.tstat).logit
         parts.append(_slog(torch.stack((acc_eg, vel_eg), dim=-1).to(dtype)))
     return parts, fit.r2.mean(-1).to(dtype)
 

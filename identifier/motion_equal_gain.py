@@ -11,7 +11,8 @@ any value, spend their evidence estimating n(n − 1)/2 gains instead of one.
 Computed by mean-field variational EM on the exact Gaussian likelihood of the fit (its
 quadratic form in the unique coefficients, never formed: each sweep applies it in O(n³)):
 q_ij ≈ P(z_ij = 1 | window), the own coefficients c_ii at their conditional optimum, and the
-window's k and p re-estimated every sweep. Started from the attractive fit (q = σ(t − 2)).
+window's k and p re-estimated every sweep. Started from the attractive fit: k at the upper
+centre of its coefficients' two-means split, q = σ(t − 2) × clamp(c / k, 0, 1).
 Fixed statistic: no parameters, no gradient.
 
 Measured (FormationEnv n = 50, 3 windows per p, /tmp scratch then ``swarmgraph evaluate``):
@@ -85,13 +86,14 @@ def equal_gain_posterior(
     (:func:`identifier.motion_attractive.attractive_fit`, ``ridge`` and ``first_order`` as
     there), then :func:`equal_gain_fit`."""
     attractive, free, systems = attractive_fit(x, ridge=ridge, first_order=first_order)
-    return equal_gain_fit(free.coef, systems, attractive.tstat, sweeps=sweeps)
+    return equal_gain_fit(free.coef, systems, attractive.coef, attractive.tstat, sweeps=sweeps)
 
 
 def equal_gain_fit(
     free_coef: torch.Tensor,
     sys: Systems,
-    start: torch.Tensor,
+    start_coef: torch.Tensor,
+    start_t: torch.Tensor,
     *,
     sweeps: int = 50,
     damping: float = 0.5,
@@ -103,7 +105,10 @@ def equal_gain_fit(
             the own coefficients).
         sys: the fit's normal equations and pooled residual variance
             (:func:`identifier.motion_reciprocal.reciprocal_fit`).
-        start: (B, n, n) t-statistics to start from (the attractive fit's): q = σ(t − 2).
+        start_coef: (B, n, n) coefficients to start from (the attractive fit's, >= 0 off the
+            diagonal): the gain starts at the larger of their two 1-D means (edges ≈ k,
+            non-edges ≈ 0).
+        start_t: (B, n, n) their t-statistics: q starts at σ(t − 2) × clamp(c / k, 0, 1).
         sweeps: damped parallel mean-field sweeps (measured on formation windows: AUROC within
             0.002 of 800 sweeps from 25 on).
         damping: weight of each sweep's new probabilities, in (0, 1].
@@ -124,14 +129,8 @@ def equal_gain_fit(
         torch.diagonal(sys.rhs, dim1=1, dim2=2)
     )  # the linear term in unique coordinates (both equations of a pair, one of an own term)
     m_pair, m_own = _pair_curvature(sys)
-    q = torch.sigmoid(start - 2.0) * off
     own = torch.diagonal(free_coef, dim1=1, dim2=2).clone()
-    # the gain stays within [1e-3, 2] x the largest unconstrained pair coefficient: where the
-    # window leaves the likelihood flat along q (fewer equations than coefficients, noise-free)
-    # its maximiser runs off to 0 or to overflow
-    top = (free_coef.abs() * off).amax((1, 2), keepdim=True)
-    bounds = (1e-3 * top, 2.0 * top)
-    gain = _gain(q, own, h, m_pair, sys, bounds, start_coef=free_coef)
+    q, gain, bounds = _start(free_coef, start_coef * off, start_t)
     logit = torch.zeros_like(q)
     for _ in range(sweeps):
         rate = (q.sum((1, 2)) / pairs).clamp(1.0 / pairs, 1.0 - 1.0 / pairs).view(-1, 1, 1)
@@ -157,6 +156,35 @@ def _check_settings(sweeps: object, damping: object) -> None:
         raise ValueError(f"damping must be in (0, 1], got {damping!r}")
 
 
+def _start(
+    free_coef: torch.Tensor, coef: torch.Tensor, tstat: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+    """The first edge probabilities (B, n, n), gain (B, 1, 1) and the gain's bounds from the
+    attractive fit's off-diagonal coefficients and t-statistics."""
+    # the gain stays within [1e-3, 2] x the largest unconstrained pair coefficient: where the
+    # window leaves the likelihood flat along q (fewer equations than coefficients, noise-free)
+    # its maximiser runs off to 0 or to overflow
+    off = 1 - torch.eye(coef.shape[1], dtype=coef.dtype, device=coef.device)
+    tiny = torch.finfo(coef.dtype).tiny
+    top = (free_coef.abs() * off).amax((1, 2), keepdim=True)
+    bounds = (1e-3 * top, 2.0 * top)
+    gain = torch.minimum(torch.maximum(_two_means(coef), bounds[0]), bounds[1]).clamp_min(tiny)
+    # evidence (t) and size relative to the gain: on a noise-free window every positive
+    # coefficient has a huge t, and σ(t − 2) alone started (and kept) the fit near the full graph
+    q = torch.sigmoid(tstat - 2.0) * (coef / gain).clamp(0.0, 1.0) * off
+    return q, gain, bounds
+
+
+def _two_means(coef: torch.Tensor, rounds: int = 20) -> torch.Tensor:
+    """(B, 1, 1) the upper centre of a two-means split of the non-negative pair coefficients
+    (B, n, n) into ~0 and ~k: from the largest, the mean of those above half the centre."""
+    k = coef.amax((1, 2), keepdim=True)
+    for _ in range(rounds):
+        edge = (coef > 0.5 * k).to(coef.dtype)
+        k = (coef * edge).sum((1, 2), keepdim=True) / edge.sum((1, 2), keepdim=True).clamp_min(1)
+    return k
+
+
 def _gain(
     q: torch.Tensor,
     own: torch.Tensor,
@@ -164,17 +192,12 @@ def _gain(
     m_pair: torch.Tensor,
     sys: Systems,
     bounds: tuple[torch.Tensor, torch.Tensor],
-    start_coef: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """(B, 1, 1) the gain k maximising the expected likelihood given the edge probabilities
-    q and the own coefficients, within ``bounds`` ((B, 1, 1) each; ``start_coef``: the
-    q-weighted mean of those coefficients instead, to start)."""
+    q and the own coefficients, within ``bounds`` ((B, 1, 1) each)."""
     tiny = torch.finfo(q.dtype).tiny
-    if start_coef is not None:
-        gain = (start_coef * q).sum((1, 2)) / q.sum((1, 2)).clamp_min(tiny)
-    else:
-        num = ((h - _hessian(torch.diag_embed(own), sys)) * q).sum((1, 2))
-        den = (_hessian(q, sys) * q).sum((1, 2)) + (m_pair * q * (1 - q)).sum((1, 2))
-        gain = num / den.clamp_min(tiny)
+    num = ((h - _hessian(torch.diag_embed(own), sys)) * q).sum((1, 2))
+    den = (_hessian(q, sys) * q).sum((1, 2)) + (m_pair * q * (1 - q)).sum((1, 2))
+    gain = num / den.clamp_min(tiny)
     low, high = bounds
     return torch.minimum(torch.maximum(gain.view(-1, 1, 1), low), high).clamp_min(tiny)

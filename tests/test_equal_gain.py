@@ -40,9 +40,9 @@ def test_log_odds_are_the_likelihood_ratio_of_the_written_out_design() -> None:
     adj = _graph(6, 0.5, rng)
     x = torch.from_numpy(consensus_trajectory(adj, 150, rng))[None]
     fit, _, sys = reciprocal_fit(x, ridge=0.0)
-    start = attractive_regression(x).tstat
-    out = equal_gain_fit(fit.coef, sys, start, sweeps=3000)
-    again = equal_gain_fit(fit.coef, sys, start, sweeps=3001)
+    start = attractive_regression(x)
+    out = equal_gain_fit(fit.coef, sys, start.coef, start.tstat, sweeps=3000)
+    again = equal_gain_fit(fit.coef, sys, start.coef, start.tstat, sweeps=3001)
     assert torch.allclose(out.logit, again.logit, rtol=1e-9, atol=1e-9)  # a fixed point
     gain, q = float(out.gain[0]), out.prob[0]
     top = float(fit.coef[0][~torch.eye(6, dtype=torch.bool)].abs().max())
@@ -83,8 +83,34 @@ def test_the_shared_gain_helps_short_windows() -> None:
         truth = torch.from_numpy(adj)[None]
         scores["attractive"].append(float(metrics.auroc(attractive_regression(x).coef, truth)))
         scores["equal gain"].append(float(metrics.auroc(equal_gain_posterior(x).logit, truth)))
-    # measured: attractive 0.775, equal gain 0.861 (120 steps, this seed)
+    # measured: attractive 0.775, equal gain 0.833 (120 steps, this seed)
     assert np.mean(scores["equal gain"]) > np.mean(scores["attractive"]) + 0.05, scores
+
+
+def _spring_network(adj: np.ndarray, frames: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, frames, 2) noise-free positions of ``ẍ = −L x`` (leapfrog, every 10th of 0.01 s)."""
+    lap = np.diag(adj.sum(1)) - adj
+    x, v = rng.normal(0, 0.5, (len(adj), 2)), rng.normal(0, 0.5, (len(adj), 2))
+    out = []
+    for step in range(frames * 10):
+        if step % 10 == 0:
+            out.append(x.copy())
+        v = v - 0.005 * lap @ x
+        x = x + 0.01 * v
+        v = v - 0.005 * lap @ x
+    return np.stack(out, axis=1)
+
+
+def test_noise_free_spring_networks_rank_perfectly() -> None:
+    """Noise-free windows make every positive coefficient's t-statistic huge: started from
+    σ(t − 2) alone the fit began (and stayed) near the full graph, AUROC 0.89-0.99 on these
+    four networks; the start scaled by the coefficient over the gain ranks them perfectly."""
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        adj = _graph(16, 0.5, rng)
+        x = torch.from_numpy(_spring_network(adj, 49, rng))[None]
+        auc = float(metrics.auroc(equal_gain_posterior(x).logit, torch.from_numpy(adj)[None]))
+        assert auc == 1.0
 
 
 @pytest.mark.parametrize("first_order", [False, True])
@@ -120,6 +146,6 @@ def test_equal_gain_fit_refuses_bad_settings() -> None:
     x = torch.randn(1, 4, 12, 2, dtype=torch.float64).cumsum(2)
     fit, _, sys = reciprocal_fit(x)
     with pytest.raises(ValueError, match=r"sweeps must be an int >= 1, got 0"):
-        equal_gain_fit(fit.coef, sys, fit.tstat, sweeps=0)
+        equal_gain_fit(fit.coef, sys, fit.coef, fit.tstat, sweeps=0)
     with pytest.raises(ValueError, match=r"damping must be in \(0, 1\], got 1.5"):
-        equal_gain_fit(fit.coef, sys, fit.tstat, damping=1.5)
+        equal_gain_fit(fit.coef, sys, fit.coef, fit.tstat, damping=1.5)
