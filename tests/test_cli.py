@@ -70,6 +70,8 @@ PREREQUISITES = {
     # IdentifierConfig refuses a field set where it does nothing: give its prerequisite too.
     "identifier.features.precision_null_threshold": ["--identifier.features.precision"],
     "identifier.calibration.components": ["--identifier.calibration.kind", "monotone"],
+    # the equal-gain posterior starts from the attractive fits (refused without them)
+    "identifier.encoder.motion.equal_gain": ["--identifier.encoder.motion.attractive"],
 }
 
 
