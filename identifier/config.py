@@ -151,7 +151,8 @@ class IdentifierConfig:
         any frame spacing; motion evidence (per-robot, reciprocal and attractive regressions,
         the attractive fits' equal-gain edge posteriors, learned local messages), the
         spectral-precision statistic on windows of at least 20 frames per robot, the distance
-        statistics, a pair network, Algorithm 1 and the pairwise calibration φ(w, Y)."""
+        statistics, a pair network whose correction (±4 logits) adds to a fixed prior, the
+        equal-gain acceleration log-odds, Algorithm 1 and the pairwise calibration φ(w, Y)."""
         return cls(
             encoder=EncoderConfig(
                 kind="motion",
@@ -159,6 +160,7 @@ class IdentifierConfig:
                     reciprocal=True,
                     attractive=True,
                     equal_gain=True,
+                    equal_gain_prior=True,
                     global_ridge=1e-10,
                     correction_bound=4.0,
                     precision_min_ratio=20.0,

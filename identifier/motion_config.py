@@ -75,6 +75,10 @@ class MotionConfig:
     """Also feed the equal-gain posteriors (the attractive fits' edge log-odds when every edge
     shares one gain, :mod:`identifier.motion_equal_gain`), acceleration and first order; needs
     ``attractive``. False: the checkpoints before it."""
+    equal_gain_prior: bool = False
+    """Take the fixed prior from the equal-gain acceleration log-odds, ``slog(logit_ij)``,
+    instead of the attractive fit's ``slog(t_ij)`` (needs ``equal_gain``): on formation
+    windows it is within 0.015 AUROC of the Bayes bound (benchmarks/physical_bound.py)."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
     correction_bound: float = 0.0
@@ -108,6 +112,7 @@ class MotionConfig:
             "reciprocal",
             "attractive",
             "equal_gain",
+            "equal_gain_prior",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")
@@ -130,6 +135,11 @@ class MotionConfig:
             raise ValueError(
                 "motion.equal_gain = True needs attractive = True (the posterior starts from the "
                 "attractive fits), got attractive = False"
+            )
+        if self.equal_gain_prior and not self.equal_gain:
+            raise ValueError(
+                "motion.equal_gain_prior = True does nothing with equal_gain = False; set "
+                "equal_gain = True"
             )
         if self.basis > 0 and not self.use_local:
             raise ValueError(

@@ -163,8 +163,9 @@ class MotionEncoder(nn.Module):
     def prior(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) features -> (B, n, n) fixed logits: ``prior_weight`` × the acceleration
         regression's pooled evidence ``slog(t_ij + t_ji)``, or with ``reciprocal`` the reciprocal
-        regression's ``slog(t_ij)``, or with ``attractive`` the attractive one's (0 without the
-        global regressions).
+        regression's ``slog(t_ij)``, or with ``attractive`` the attractive one's, or with
+        ``equal_gain_prior`` the equal-gain log-odds ``slog(logit_ij)`` (0 without the global
+        regressions).
 
         Not learned: the pair network learns corrections on top of it, so where a window is
         unlike the training mix the identifier falls back to the regression's ranking."""
@@ -173,6 +174,8 @@ class MotionEncoder(nn.Module):
         channel = RECIPROCAL_CHANNEL if self.cfg.reciprocal else PRIOR_CHANNEL
         if self.cfg.attractive:
             channel = RECIPROCAL_CHANNEL + (2 if self.cfg.reciprocal else 0)
+        if self.cfg.equal_gain_prior:  # its block follows the attractive one's two channels
+            channel += 2
         return self.cfg.prior_weight * feats[..., channel]
 
     def features(self, x: torch.Tensor, exact: torch.Tensor | None = None) -> torch.Tensor:

@@ -72,6 +72,10 @@ PREREQUISITES = {
     "identifier.calibration.components": ["--identifier.calibration.kind", "monotone"],
     # the equal-gain posterior starts from the attractive fits (refused without them)
     "identifier.encoder.motion.equal_gain": ["--identifier.encoder.motion.attractive"],
+    "identifier.encoder.motion.equal_gain_prior": [
+        "--identifier.encoder.motion.attractive",
+        "--identifier.encoder.motion.equal-gain",
+    ],
 }
 
 

@@ -14,6 +14,7 @@ from identifier.motion import standardize_positions
 from identifier.motion_attractive import attractive_regression
 from identifier.motion_config import MotionConfig
 from identifier.motion_encoder import pair_feature_count
+from identifier.motion_equal_gain import equal_gain_posterior
 
 
 def _model(**motion: object) -> GraphIdentifier:
@@ -142,6 +143,10 @@ def test_with_solver_is_a_view_that_leaves_the_model_alone() -> None:
         ({"equal_gain": 1}, "motion.equal_gain must be a bool, got 1"),
         ({"equal_gain": True}, "motion.equal_gain = True needs attractive = True"),
         (
+            {"attractive": True, "equal_gain_prior": True},
+            "motion.equal_gain_prior = True does nothing with equal_gain = False",
+        ),
+        (
             {"precision_min_ratio": -1.0},
             "motion.precision_min_ratio must be a finite float >= 0, got -1.0",
         ),
@@ -187,18 +192,25 @@ def test_the_precision_gate_zeroes_only_the_precision_channel_of_short_windows()
 
 
 @pytest.mark.parametrize("reciprocal", [True, False])
-def test_prior_is_the_attractive_regressions_evidence(reciprocal: bool) -> None:
-    """The motion preset's fixed prior is slog(t) of the attractive acceleration regression,
-    computed in float64 from the caller's positions even when the model runs in float32 (and
-    found in its channel with or without the reciprocal block before it)."""
+@pytest.mark.parametrize("equal_gain_prior", [True, False])
+def test_prior_is_the_chosen_fixed_statistic(reciprocal: bool, equal_gain_prior: bool) -> None:
+    """The motion preset's fixed prior is slog of the equal-gain acceleration log-odds (or,
+    without ``equal_gain_prior``, of the attractive regression's t), computed in float64 from
+    the caller's positions even when the model runs in float32, and found in its channel with
+    or without the reciprocal block before it."""
     preset = IdentifierConfig.motion_aware()
-    assert preset.encoder.motion.reciprocal and preset.encoder.motion.attractive
-    motion = dataclasses.replace(preset.encoder.motion, reciprocal=reciprocal)
+    motion = preset.encoder.motion
+    assert motion.reciprocal and motion.attractive and motion.equal_gain_prior
+    motion = dataclasses.replace(motion, reciprocal=reciprocal, equal_gain_prior=equal_gain_prior)
     model = GraphIdentifier(preset.replace(encoder={"motion": motion})).eval()
     x = _windows(2, 7, 60)
     enc = model.encoder
     feats = enc.features(x.float(), exact=x)
-    t = attractive_regression(standardize_positions(x), ridge=1e-10).tstat
-    want = (torch.sign(t) * torch.log1p(t.abs())).float() * (1 - torch.eye(7))
+    z = standardize_positions(x)
+    if equal_gain_prior:
+        stat = equal_gain_posterior(z, ridge=1e-10).logit
+    else:
+        stat = attractive_regression(z, ridge=1e-10).tstat
+    want = (torch.sign(stat) * torch.log1p(stat.abs())).float() * (1 - torch.eye(7))
     assert torch.allclose(enc.prior(feats), want, rtol=1e-5, atol=1e-5)
     assert feats.shape[-1] == pair_feature_count(model.config.encoder.motion)
