@@ -149,18 +149,17 @@ class IdentifierConfig:
     def motion_aware(cls) -> IdentifierConfig:
         """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
         any frame spacing; motion evidence (per-robot, reciprocal and attractive regressions,
-        the attractive fits' equal-gain edge posteriors, learned local messages), the
-        spectral-precision statistic on windows of at least 20 frames per robot, the distance
-        statistics, a pair network whose correction (±4 logits) adds to a fixed prior, the
-        equal-gain acceleration log-odds, Algorithm 1 and the pairwise calibration φ(w, Y)."""
+        learned local messages), the spectral-precision statistic on windows of at least 20
+        frames per robot, the distance statistics, a pair network whose correction (±4 logits)
+        adds to a fixed prior (the attractive acceleration regression's evidence), Algorithm 1
+        and the pairwise calibration φ(w, Y). The equal-gain channels (``equal_gain``,
+        ``equal_gain_prior``) are off: models trained with them did not beat it (results.md)."""
         return cls(
             encoder=EncoderConfig(
                 kind="motion",
                 motion=MotionConfig(
                     reciprocal=True,
                     attractive=True,
-                    equal_gain=True,
-                    equal_gain_prior=True,
                     global_ridge=1e-10,
                     correction_bound=4.0,
                     precision_min_ratio=20.0,

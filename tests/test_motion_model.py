@@ -194,14 +194,19 @@ def test_the_precision_gate_zeroes_only_the_precision_channel_of_short_windows()
 @pytest.mark.parametrize("reciprocal", [True, False])
 @pytest.mark.parametrize("equal_gain_prior", [True, False])
 def test_prior_is_the_chosen_fixed_statistic(reciprocal: bool, equal_gain_prior: bool) -> None:
-    """The motion preset's fixed prior is slog of the equal-gain acceleration log-odds (or,
-    without ``equal_gain_prior``, of the attractive regression's t), computed in float64 from
+    """The motion preset's fixed prior is slog of the attractive regression's t (or, with
+    ``equal_gain_prior``, of the equal-gain acceleration log-odds), computed in float64 from
     the caller's positions even when the model runs in float32, and found in its channel with
     or without the reciprocal block before it."""
     preset = IdentifierConfig.motion_aware()
     motion = preset.encoder.motion
-    assert motion.reciprocal and motion.attractive and motion.equal_gain_prior
-    motion = dataclasses.replace(motion, reciprocal=reciprocal, equal_gain_prior=equal_gain_prior)
+    assert motion.reciprocal and motion.attractive and not motion.equal_gain
+    motion = dataclasses.replace(
+        motion,
+        reciprocal=reciprocal,
+        equal_gain=equal_gain_prior,
+        equal_gain_prior=equal_gain_prior,
+    )
     model = GraphIdentifier(preset.replace(encoder={"motion": motion})).eval()
     x = _windows(2, 7, 60)
     enc = model.encoder
