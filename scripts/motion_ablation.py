@@ -50,7 +50,8 @@ VARIANTS: dict[str, dict[str, object]] = {
         "attractive": False,
         "equal_gain": False,
     },
-    "− equal-gain posteriors": {"equal_gain": False},
+    "+ equal-gain posteriors (two channels)": {"equal_gain": True},
+    "+ equal-gain posteriors and their prior": {"equal_gain": True, "equal_gain_prior": True},
     "− attractive regressions (prior from the reciprocal one)": {
         "attractive": False,
         "equal_gain": False,
