@@ -87,7 +87,6 @@ def equal_gain_posterior(
     """
     x, squeeze = _batched(traj)
     logit = motion_equal_gain.equal_gain_posterior(x, ridge=ridge, first_order=first_order).logit
-    n = logit.shape[-1]
-    off = offdiag_mask(n, dtype=logit.dtype, device=logit.device)
-    low = (logit + off.logical_not() * logit.abs().amax()).amin((1, 2), keepdim=True)
-    return _coupling_scores((logit - low) * off, squeeze)
+    off = offdiag_mask(logit.shape[-1], dtype=logit.dtype, device=logit.device)
+    low = torch.where(off > 0, logit, torch.inf).amin((1, 2), keepdim=True)  # lowest pair
+    return _coupling_scores(logit - low, squeeze)

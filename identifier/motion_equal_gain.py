@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import torch
 
+from identifier.edges import offdiag_mask
 from identifier.motion_attractive import attractive_fit
 from identifier.motion_reciprocal import Systems
 
@@ -122,7 +123,7 @@ def equal_gain_fit(
     """
     _check_settings(sweeps, damping)
     n = free_coef.shape[1]
-    off = 1 - torch.eye(n, dtype=free_coef.dtype, device=free_coef.device)
+    off = offdiag_mask(n, dtype=free_coef.dtype, device=free_coef.device)
     pairs = n * (n - 1)
     s2 = sys.sigma2.view(-1, 1, 1)
     h = (sys.rhs + sys.rhs.transpose(1, 2)) * off + torch.diag_embed(
@@ -131,19 +132,21 @@ def equal_gain_fit(
     m_pair, m_own = _pair_curvature(sys)
     own = torch.diagonal(free_coef, dim1=1, dim2=2).clone()
     q, gain, bounds = _start(free_coef, start_coef * off, start_t)
+    # the form's images of the edges and of the own terms, kept apart: two applications a sweep
+    hq, hd = _hessian(q, sys), _hessian(torch.diag_embed(own), sys)
     logit = torch.zeros_like(q)
     for _ in range(sweeps):
         rate = (q.sum((1, 2)) / pairs).clamp(1.0 / pairs, 1.0 - 1.0 / pairs).view(-1, 1, 1)
         # the own coefficients at their optimum given the edges (each sits in one equation)
-        grad = _hessian(gain * q + torch.diag_embed(own), sys) - h
-        own = own - torch.diagonal(grad, dim1=1, dim2=2) / m_own
-        grad = _hessian(gain * q + torch.diag_embed(own), sys) - h
+        own = own - torch.diagonal(gain * hq + hd - h, dim1=1, dim2=2) / m_own
+        hd = _hessian(torch.diag_embed(own), sys)
         # log-odds of z_ij = 1 against 0, the other pairs at their means
-        without = grad - m_pair * gain * q
+        without = gain * hq + hd - h - m_pair * gain * q
         logit = torch.log(rate / (1 - rate)) - gain * (without + 0.5 * gain * m_pair) / s2
         logit = 0.5 * (logit + logit.transpose(1, 2)) * off  # symmetric, not only to rounding
         q = (1 - damping) * q + damping * torch.sigmoid(logit) * off
-        gain = _gain(q, own, h, m_pair, sys, bounds)
+        hq = _hessian(q, sys)
+        gain = _gain(q, hq, hd, h, m_pair, bounds)
     if not bool(torch.isfinite(logit).all()):
         raise FloatingPointError("equal_gain_fit produced non-finite log-odds")
     return EqualGain(logit, torch.sigmoid(logit) * off, gain.view(-1), q.sum((1, 2)) / pairs)
@@ -164,7 +167,7 @@ def _start(
     # the gain stays within [1e-3, 2] x the largest unconstrained pair coefficient: where the
     # window leaves the likelihood flat along q (fewer equations than coefficients, noise-free)
     # its maximiser runs off to 0 or to overflow
-    off = 1 - torch.eye(coef.shape[1], dtype=coef.dtype, device=coef.device)
+    off = offdiag_mask(coef.shape[1], dtype=coef.dtype, device=coef.device)
     tiny = torch.finfo(coef.dtype).tiny
     top = (free_coef.abs() * off).amax((1, 2), keepdim=True)
     bounds = (1e-3 * top, 2.0 * top)
@@ -187,17 +190,18 @@ def _two_means(coef: torch.Tensor, rounds: int = 20) -> torch.Tensor:
 
 def _gain(
     q: torch.Tensor,
-    own: torch.Tensor,
+    hq: torch.Tensor,
+    hd: torch.Tensor,
     h: torch.Tensor,
     m_pair: torch.Tensor,
-    sys: Systems,
     bounds: tuple[torch.Tensor, torch.Tensor],
 ) -> torch.Tensor:
     """(B, 1, 1) the gain k maximising the expected likelihood given the edge probabilities
-    q and the own coefficients, within ``bounds`` ((B, 1, 1) each)."""
+    q and the own coefficients (the form's images ``hq`` of q and ``hd`` of the own
+    coefficients), within ``bounds`` ((B, 1, 1) each)."""
     tiny = torch.finfo(q.dtype).tiny
-    num = ((h - _hessian(torch.diag_embed(own), sys)) * q).sum((1, 2))
-    den = (_hessian(q, sys) * q).sum((1, 2)) + (m_pair * q * (1 - q)).sum((1, 2))
+    num = ((h - hd) * q).sum((1, 2))
+    den = (hq * q).sum((1, 2)) + (m_pair * q * (1 - q)).sum((1, 2))
     gain = num / den.clamp_min(tiny)
     low, high = bounds
     return torch.minimum(torch.maximum(gain.view(-1, 1, 1), low), high).clamp_min(tiny)
