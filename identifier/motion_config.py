@@ -22,6 +22,14 @@ def _check_float(name: str, value: object, *, positive: bool) -> None:
         raise ValueError(f"motion.{name} must be a finite float {bound}, got {value!r}")
 
 
+_REQUIRES = (
+    ("reciprocal", "use_global", "the reciprocal regressions are global regressions"),
+    ("attractive", "use_global", "the attractive regressions are global regressions"),
+    ("equal_gain", "attractive", "the posterior starts from the attractive fits"),
+)
+"""(field, the field it needs, why): a part switched on without the part it builds on."""
+
+
 @dataclass(frozen=True)
 class MotionConfig:
     """The motion encoder's parts: fixed regressions, the learned local basis, the pair network.
@@ -121,21 +129,11 @@ class MotionConfig:
                 "motion: at least one of use_global, use_local, use_precision, "
                 "use_distance must be True, got all False"
             )
-        if self.reciprocal and not self.use_global:
-            raise ValueError(
-                "motion.reciprocal = True needs use_global = True (the reciprocal regressions "
-                "are global regressions), got use_global = False"
-            )
-        if self.attractive and not self.use_global:
-            raise ValueError(
-                "motion.attractive = True needs use_global = True (the attractive regressions "
-                "are global regressions), got use_global = False"
-            )
-        if self.equal_gain and not self.attractive:
-            raise ValueError(
-                "motion.equal_gain = True needs attractive = True (the posterior starts from the "
-                "attractive fits), got attractive = False"
-            )
+        for name, needs, why in _REQUIRES:
+            if getattr(self, name) and not getattr(self, needs):
+                raise ValueError(
+                    f"motion.{name} = True needs {needs} = True ({why}), got {needs} = False"
+                )
         if self.equal_gain_prior and not self.equal_gain:
             raise ValueError(
                 "motion.equal_gain_prior = True does nothing with equal_gain = False; set "
