@@ -8,6 +8,10 @@ parameters, never the graph: a linked pair's gain is 1, a pair whose link is dow
 F1@|E| against the degraded graph bounds what any identifier reading motion can reach; ranking
 by window-mean distance (what a model that reads positions only can do) is beside it.
 
+Robots in contact (centres closer than 2 × 1.05 robot radii) feel pymunk's contact impulses,
+which no law term carries: the second column drops every frame in which a robot touches
+another (at any of the three positions of its second difference) from that robot's equations.
+
     .venv/bin/python scripts/flocking_outage_oracle.py
     # writes benchmarks/results/flocking_outage_oracle.md
 """
@@ -29,6 +33,7 @@ from training.windows import persistent_outages
 
 ROOT = Path(__file__).resolve().parents[1]
 BLEND = 9 / 16  # Δ²x(t) = Δ²[(1 − c) u(t − 1) + c u(t)] with c = (m + 1)/(2m), m = 8 substeps
+CONTACT = 1.05  # a robot is in contact when another's centre is within CONTACT × 2 radii
 
 
 def episode(options: dict, seed: int, n: int = 50, steps: int = 150):
@@ -63,8 +68,19 @@ def law_terms(states: np.ndarray, cfg: envs.FlockingConfig) -> np.ndarray:
     return out
 
 
-def oracle_scores(states, nominal, terms, start: int, length: int, dt: float) -> np.ndarray:
-    """Symmetrised oracle gains × window-mean nominal weight, (n, n)."""
+def touching(states: np.ndarray, radius: float) -> np.ndarray:
+    """(T, n) bool: robot i's nearest other centre is within ``CONTACT`` × 2 radii at frame t."""
+    pos = states[:, :, :2]
+    dist = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
+    dist[:, np.eye(pos.shape[1], dtype=bool)] = np.inf
+    return dist.min(-1) < 2 * CONTACT * radius
+
+
+def oracle_scores(
+    states, nominal, terms, start: int, length: int, dt: float, contact: np.ndarray | None = None
+) -> np.ndarray:
+    """Symmetrised oracle gains × window-mean nominal weight, (n, n); ``contact`` (T, n): drop
+    the frames of a robot's equations in which it touches another (:func:`touching`)."""
     sl = slice(start, start + length)
     pos = states[sl, :, :2]
     acc = (pos[2:] - 2 * pos[1:-1] + pos[:-2]) / dt**2
@@ -72,22 +88,64 @@ def oracle_scores(states, nominal, terms, start: int, length: int, dt: float) ->
     f = terms[sl]
     f = (1 - BLEND) * f[:-2] + BLEND * f[1:-1]
     t, n = acc.shape[:2]
+    keep = np.ones((t, n), bool)
+    if contact is not None:  # the three frames of each second difference
+        c = contact[sl]
+        keep = ~(c[2:] | c[1:-1] | c[:-2])
     gains = np.zeros((n, n))
     for i in range(n):
         cand = np.flatnonzero(nominal[sl].max(0)[i] > 0)
-        if cand.size == 0:
+        if cand.size == 0 or keep[:, i].sum() < 3:
             continue
         ones = np.zeros((t, 2, 2))
         ones[:, 0, 0] = ones[:, 1, 1] = 1.0
         own = np.concatenate([ones, pos[1:-1, i, None], vel[:, i, None]], axis=1)
+        rows = keep[:, i]
         x = (
-            np.concatenate([f[:, i, cand], own], axis=1)
+            np.concatenate([f[rows, i][:, cand], own[rows]], axis=1)
             .transpose(0, 2, 1)
             .reshape(-1, cand.size + 4)
         )
         g = x.T @ x + 1e-8 * np.trace(x.T @ x) / x.shape[1] * np.eye(x.shape[1])
-        gains[i, cand] = np.linalg.solve(g, x.T @ acc[:, i].reshape(-1))[: cand.size]
+        gains[i, cand] = np.linalg.solve(g, x.T @ acc[rows, i].reshape(-1))[: cand.size]
     return 0.5 * (gains + gains.T) * nominal[sl].mean(0)
+
+
+COLUMNS = (
+    ("oracle", "oracle regression (knows the law)"),
+    ("oracle_no_contact", "oracle, contact frames dropped"),
+    ("contact_frames", "robot-frames in contact"),
+    ("linked_touching", "linked share of touching pairs"),
+    ("neg_mean_distance", "neg_mean_distance"),
+)
+
+
+def cell_scores(run, start: int, length: int) -> dict[str, float]:
+    """F1@|E| of the oracles and of distance ranking, and the window's contact share."""
+    states, graphs, nominal, cfg = run
+    sl = slice(start, start + length)
+    truth = torch.from_numpy((graphs[sl].mean(0) > 0.1) * 1.0)[None]
+    terms = law_terms(states, cfg)
+    contact = touching(states, cfg.robot_radius)
+    window = torch.from_numpy(states[sl, :, :2].transpose(1, 0, 2))
+    preds = {
+        "oracle": oracle_scores(states, nominal, terms, start, length, cfg.dt),
+        "oracle_no_contact": oracle_scores(states, nominal, terms, start, length, cfg.dt, contact),
+        "neg_mean_distance": baselines.neg_mean_distance(window).numpy(),
+    }
+    out = {k: float(metrics.f1_at_k(torch.from_numpy(v)[None], truth)) for k, v in preds.items()}
+    pos = states[sl, :, :2]
+    gap = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1).min(0)
+    iu = np.triu_indices(pos.shape[1], 1)
+    touched = gap[iu] < 2 * CONTACT * cfg.robot_radius  # pairs that touch in the window
+    linked = float(truth[0].numpy()[iu][touched].mean()) if touched.any() else float("nan")
+    return {**out, "contact_frames": float(contact[sl].mean()), "linked_touching": linked}
+
+
+def _mean(values: list[float]) -> float:
+    """Mean of the finite values (NaN when none is: no pair touched in any episode)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
 
 
 def main() -> None:
@@ -97,16 +155,15 @@ def main() -> None:
     for c, (name, options) in enumerate(FLOCKING_CONFIGS.items()):
         runs = [episode(options, seed=4000 + 10 * c + e) for e in range(2)]
         for start, length in ((0, 10), (0, 25), (0, 50), (0, 100), (50, 50), (50, 100)):
-            got: dict[str, list[float]] = {"oracle": [], "neg_mean_distance": []}
-            for states, graphs, nominal, cfg in runs:
-                truth = torch.from_numpy((graphs[start : start + length].mean(0) > 0.1) * 1.0)
-                terms = law_terms(states, cfg)
-                oracle = oracle_scores(states, nominal, terms, start, length, cfg.dt)
-                window = torch.from_numpy(states[start : start + length, :, :2].transpose(1, 0, 2))
-                nmd = baselines.neg_mean_distance(window)
-                for key, pred in (("oracle", torch.from_numpy(oracle)), ("neg_mean_distance", nmd)):
-                    got[key].append(float(metrics.f1_at_k(pred[None], truth[None])))
-            rows.append((name, start, length, {k: float(np.mean(v)) for k, v in got.items()}))
+            got = [cell_scores(run, start, length) for run in runs]
+            rows.append(
+                (
+                    name,
+                    start,
+                    length,
+                    {k: float(_mean([g[k] for g in got])) for k, _ in COLUMNS},
+                )
+            )
             print(rows[-1], flush=True)
     lines = [
         "# Flocking with persistent outages: what motion can decide",
@@ -114,16 +171,22 @@ def main() -> None:
         "`.venv/bin/python scripts/flocking_outage_oracle.py` "
         f"({time.perf_counter() - start_time:.0f} s): "
         "n = 50, 20 % of all pairs down for the whole episode, 2 episodes per configuration; "
-        "F1@|E| against the degraded graph (edges: window-mean weight > 0.1).",
+        "F1@|E| against the degraded graph (edges: window-mean weight > 0.1); a robot is in "
+        f"contact when another centre is within {CONTACT} × 2 radii.",
         "",
-        "| configuration | start | window | oracle regression (knows the law) "
-        "| neg_mean_distance |",
-        "|---|---|---|---|---|",
+        "| configuration | start | window | " + " | ".join(t for _, t in COLUMNS) + " |",
+        "|---|---|---|" + "---|" * len(COLUMNS),
     ]
     for name, start, length, v in rows:
-        lines.append(
-            f"| {name} | {start} | {length} | {v['oracle']:.3f} | {v['neg_mean_distance']:.3f} |"
-        )
+        cells = [
+            f"{100 * v[k]:.1f} %"
+            if k == "contact_frames"
+            else "–"
+            if np.isnan(v[k])
+            else f"{v[k]:.3f}"
+            for k, _ in COLUMNS
+        ]
+        lines.append(f"| {name} | {start} | {length} | " + " | ".join(cells) + " |")
     out = ROOT / "benchmarks/results/flocking_outage_oracle.md"
     out.write_text("\n".join(lines) + "\n")
     print("wrote", out)
