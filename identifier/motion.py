@@ -138,7 +138,11 @@ def _per_robot_ls(
 
 
 def solve_normal_equations(
-    gram: torch.Tensor, rhs: torch.Tensor, target_sq: torch.Tensor, samples: int, ridge: float
+    gram: torch.Tensor,
+    rhs: torch.Tensor,
+    target_sq: torch.Tensor,
+    samples: int | torch.Tensor,
+    ridge: float,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Ridge least squares from the normal equations, with t-statistics.
 
@@ -150,7 +154,7 @@ def solve_normal_equations(
         gram: (..., q, q) ``XᵀX`` of each system.
         rhs: (..., q) ``Xᵀy``.
         target_sq: (...) ``yᵀy``.
-        samples: number of samples (rows of X).
+        samples: number of samples (rows of X), or (...) per system.
         ridge: Tikhonov weight on the normalised Gram matrix.
 
     Returns:
@@ -178,7 +182,10 @@ def solve_normal_equations(
     fit = (sol * r).sum(-1)
     rss = target_sq - 2.0 * fit + (sol * (g @ sol.unsqueeze(-1)).squeeze(-1)).sum(-1)
     rss = rss.clamp_min(0.0)
-    sigma2 = rss / max(samples - q, 1)
+    if isinstance(samples, torch.Tensor):
+        sigma2 = rss / (samples.to(rss.dtype) - q).clamp_min(1.0)
+    else:
+        sigma2 = rss / max(samples - q, 1)
     se = (sigma2.unsqueeze(-1) * inv_diag).clamp_min(tiny).sqrt()
     return sol / scale, sol / se, rss
 

@@ -89,6 +89,12 @@ class MotionConfig:
     windows it is within 0.015 AUROC of the Bayes bound (benchmarks/physical_bound.py)."""
     global_ridge: float = 1e-6
     """Tikhonov weight of the global regressions (on their normalised Gram matrices)."""
+    contact_margin: float = 0.0
+    """m > 1: drop from robot i's local regression every frame at which i touches another robot
+    (:func:`identifier.motion_local.contact_frames`: a nearest distance below m × the window's
+    smallest pair distance, at any of the three frames of a second difference): contact
+    impulses are pairwise forces no message carries, and on flocking windows with link outages
+    they dominate the accelerations (scripts/flocking_outage_oracle.py); 0: every frame."""
     correction_bound: float = 0.0
     """c > 0: the pair network's output enters the logit as ``c·tanh(net / c)``, a correction of
     at most ±c to the fixed prior, so strong fixed evidence (a noise-free window's regression)
@@ -106,6 +112,15 @@ class MotionConfig:
             _check_float(name, getattr(self, name), positive=False)
         for name in ("local_ridge", "global_ridge"):
             _check_float(name, getattr(self, name), positive=True)
+        margin = self.contact_margin
+        _check_float("contact_margin", margin, positive=False)
+        if margin != 0 and not margin > 1:
+            raise ValueError(f"motion.contact_margin must be 0 (off) or > 1, got {margin!r}")
+        if margin > 0 and not self.use_local:
+            raise ValueError(
+                f"motion.contact_margin = {margin} does nothing with use_local = False; set "
+                "contact_margin = 0"
+            )
         weight = self.prior_weight
         if weight > 0 and not self.use_global:
             raise ValueError(

@@ -43,7 +43,13 @@ from identifier.motion import (
 from identifier.motion_attractive import attractive_fit
 from identifier.motion_config import MotionConfig
 from identifier.motion_equal_gain import equal_gain_fit
-from identifier.motion_local import MessageBasis, local_regression, nearest, scatter_pairs
+from identifier.motion_local import (
+    MessageBasis,
+    contact_frames,
+    local_regression,
+    nearest,
+    scatter_pairs,
+)
 from identifier.motion_pairs import CONTEXT, PairNetwork
 from identifier.motion_reciprocal import reciprocal_regression
 from identifier.precision import normalized_scores, spectral_precision
@@ -221,21 +227,37 @@ class MotionEncoder(nn.Module):
                 )
                 parts.append(rel)
         if cfg.use_local:
-            k = min(cfg.neighbours, n - 1)
-            nbr = nearest(mean_d.detach(), k)
-            pos, vel, acc = finite_differences(x)
-            t = pos.shape[2]
-            if t > cfg.local_samples:
-                idx = _even(t, cfg.local_samples, x.device)
-                pos, vel, acc = pos[:, :, idx], vel[:, :, idx], acc[:, :, idx]
-            tstat, r2 = local_regression(pos, vel, acc, nbr, self.basis, nn_scale, cfg.local_ridge)
-            local_r2 = r2.mean(-1)
-            dense = scatter_pairs(_slog(tstat), nbr, n)
-            cand = scatter_pairs(torch.ones_like(tstat[..., :1]), nbr, n)
-            parts += [_symmetric(dense), cand + cand.transpose(1, 2)]
+            local_parts, local_r2 = self._local(x, mean_d, nn_scale)
+            parts += local_parts
         ctx = torch.cat([_context(x), global_r2[:, None], local_r2[:, None]], dim=-1)
         feats = torch.cat([ctx.view(bsz, 1, 1, CONTEXT).expand(bsz, n, n, CONTEXT), *parts], -1)
         return feats * offdiag_mask(n, dtype=x.dtype, device=x.device)[..., None]
+
+    def _local(
+        self, x: torch.Tensor, mean_d: torch.Tensor, nn_scale: torch.Tensor
+    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """The learned local regression's pair channels (slog t, candidate flags) and (B,) R²
+        of (B, n, d, s) standardised positions; (B, n, n) window-mean distances pick the
+        candidates."""
+        cfg = self.cfg
+        n = x.shape[1]
+        k = min(cfg.neighbours, n - 1)
+        nbr = nearest(mean_d.detach(), k)
+        pos, vel, acc = finite_differences(x)
+        t = pos.shape[2]
+        idx = torch.arange(t, device=x.device)
+        if t > cfg.local_samples:
+            idx = _even(t, cfg.local_samples, x.device)
+            pos, vel, acc = pos[:, :, idx], vel[:, :, idx], acc[:, :, idx]
+        keep = None
+        if cfg.contact_margin > 0:  # interior frame k of the differences is frame k + 1
+            keep = ~contact_frames(x.detach(), idx + 1, cfg.contact_margin)
+        tstat, r2 = local_regression(
+            pos, vel, acc, nbr, self.basis, nn_scale, cfg.local_ridge, keep
+        )
+        dense = scatter_pairs(_slog(tstat), nbr, n)
+        cand = scatter_pairs(torch.ones_like(tstat[..., :1]), nbr, n)
+        return [_symmetric(dense), cand + cand.transpose(1, 2)], r2.mean(-1)
 
     def forward(
         self, states: torch.Tensor, exact: torch.Tensor | None = None

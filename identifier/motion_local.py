@@ -13,7 +13,7 @@ from torch import nn
 from identifier.encoder import mlp
 from identifier.motion import solve_normal_equations
 
-__all__ = ["MessageBasis", "local_regression", "nearest", "scatter_pairs"]
+__all__ = ["MessageBasis", "contact_frames", "local_regression", "nearest", "scatter_pairs"]
 
 
 class MessageBasis(nn.Module):
@@ -54,6 +54,7 @@ def local_regression(
     basis: MessageBasis | None,
     nn_scale: torch.Tensor,
     ridge: float,
+    keep: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """t-statistics of every message of every candidate in each robot's acceleration equation.
 
@@ -69,6 +70,8 @@ def local_regression(
         basis: the learned message functions, or None (linear messages).
         nn_scale: (B,) nearest-neighbour distance scale of each window.
         ridge: Tikhonov weight on the normalised Gram matrix.
+        keep: optional (B, n, T) bool, the frames that enter robot i's equation (the others,
+            e.g. :func:`contact_frames`, are dropped: their rows are zeroed and not counted).
 
     Returns:
         (B, n, k, m) t-statistics (m = K, or 2 for the linear messages), and (B, n) each
@@ -90,12 +93,45 @@ def local_regression(
     own = torch.stack((pos, vel), dim=2).reshape(bsz, n, 2, t * s)
     x = torch.cat([cols, own, ones], dim=2)  # (B, n, q, T·s)
     y = acc.reshape(bsz, n, t * s)
+    samples: int | torch.Tensor = t * s
+    if keep is not None:
+        rows = keep.to(x.dtype).repeat_interleave(s, dim=-1)  # (B, n, T·s), frame-major
+        x, y = x * rows.unsqueeze(2), y * rows
+        samples = rows.sum(-1)
     gram = x @ x.transpose(2, 3)
     rhs = (x @ y.unsqueeze(-1)).squeeze(-1)
     total = y.pow(2).sum(-1)
-    _, tstat, rss = solve_normal_equations(gram, rhs, total, t * s, ridge)
+    _, tstat, rss = solve_normal_equations(gram, rhs, total, samples, ridge)
     r2 = 1.0 - rss / total.clamp_min(torch.finfo(total.dtype).tiny)
     return tstat[..., : k * m].reshape(bsz, n, k, m), r2.clamp(0.0, 1.0)
+
+
+def contact_frames(x: torch.Tensor, frames: torch.Tensor, margin: float) -> torch.Tensor:
+    """Which robots touch another at the given interior frames of a window.
+
+    Robots of radius R in contact sit at centre distance ≈ 2R, the smallest distance any pair
+    reaches: robot i touches at frame t when its nearest other centre is closer than
+    ``margin`` × the smallest pair distance over the frames looked at (unit-free). A window
+    where nobody touches loses only the frames of its closest approach.
+
+    Args:
+        x: (B, n, d, s) positions.
+        frames: (T,) interior frame ids (1 … d − 2): the centres of the second differences.
+        margin: > 1.
+
+    Returns:
+        (B, n, T) bool, True where robot i touches at frame t − 1, t or t + 1.
+    """
+    n = x.shape[1]
+    around = torch.stack((frames - 1, frames, frames + 1))  # (3, T)
+    sub = x[:, :, around.reshape(-1)]  # (B, n, 3T, s)
+    dist = (sub.unsqueeze(2) - sub.unsqueeze(1)).norm(dim=-1)  # (B, n, n, 3T)
+    eye = torch.eye(n, dtype=torch.bool, device=x.device)
+    dist = dist.masked_fill(eye[None, :, :, None], float("inf"))
+    nearest_d = dist.amin(2)  # (B, n, 3T)
+    floor = nearest_d.amin((1, 2), keepdim=True)
+    touch = nearest_d < margin * floor
+    return touch.view(*touch.shape[:2], 3, -1).any(2)
 
 
 def nearest(dist: torch.Tensor, k: int) -> torch.Tensor:
