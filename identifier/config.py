@@ -149,12 +149,12 @@ class IdentifierConfig:
     def motion_aware(cls) -> IdentifierConfig:
         """The motion-aware identifier (``checkpoints/motion.pt``): positions only, any units,
         any frame spacing; motion evidence (per-robot, reciprocal and attractive regressions,
-        learned local messages over each robot's 8 nearest, its contact frames dropped), the
-        spectral-precision statistic on windows of at least 20 frames per robot, the distance
-        statistics, a pair network whose correction (±4 logits)
+        learned local messages), the spectral-precision statistic on windows of at least 20
+        frames per robot, the distance statistics, a pair network whose correction (±4 logits)
         adds to a fixed prior (the attractive acceleration regression's evidence), Algorithm 1
         and the pairwise calibration φ(w, Y). The equal-gain channels (``equal_gain``,
-        ``equal_gain_prior``) are off: models trained with them did not beat it (results.md)."""
+        ``equal_gain_prior``) and the contact mask of the local regression (``contact_margin``)
+        are off: models trained with them did not beat it (results.md)."""
         return cls(
             encoder=EncoderConfig(
                 kind="motion",
@@ -164,8 +164,6 @@ class IdentifierConfig:
                     global_ridge=1e-10,
                     correction_bound=4.0,
                     precision_min_ratio=20.0,
-                    neighbours=8,
-                    contact_margin=1.1,
                 ),
             ),
             features=FeaturesConfig(distance_power=None),

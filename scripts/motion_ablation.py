@@ -50,6 +50,9 @@ VARIANTS: dict[str, dict[str, object]] = {
         "attractive": False,
         "equal_gain": False,
     },
+    "+ contact frames dropped from the local regression (m = 1.1)": {"contact_margin": 1.1},
+    "8 local candidates instead of 16": {"neighbours": 8},
+    "+ contact frames dropped and 8 candidates": {"contact_margin": 1.1, "neighbours": 8},
     "+ equal-gain posteriors (two channels)": {"equal_gain": True},
     "+ equal-gain posteriors and their prior": {"equal_gain": True, "equal_gain_prior": True},
     "− attractive regressions (prior from the reciprocal one)": {
