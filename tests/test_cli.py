@@ -87,6 +87,8 @@ VALUES = {
     # train-gaussian's default identifier (IdentifierConfig.formation()) has 4 features.
     "train-gaussian:identifier.encoder.pre_layers": (["2", "8", "4"], (2, 8, 4)),
     "train-gaussian:identifier.encoder.post_layers": (["4", "8", "4"], (4, 8, 4)),
+    # the contact margin is 0 (off) or > 1 (a multiple of the smallest distance), not 0.5
+    "identifier.encoder.motion.contact_margin": (["1.1"], 1.1),
 }
 
 
