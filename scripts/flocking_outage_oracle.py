@@ -68,11 +68,17 @@ def law_terms(states: np.ndarray, cfg: envs.FlockingConfig) -> np.ndarray:
     return out
 
 
-def touching(states: np.ndarray, radius: float) -> np.ndarray:
-    """(T, n) bool: robot i's nearest other centre is within ``CONTACT`` × 2 radii at frame t."""
+def pair_distances(states: np.ndarray) -> np.ndarray:
+    """(T, n, n) centre distances of every pair at every frame (inf on the diagonal)."""
     pos = states[:, :, :2]
     dist = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
     dist[:, np.eye(pos.shape[1], dtype=bool)] = np.inf
+    return dist
+
+
+def touching(dist: np.ndarray, radius: float) -> np.ndarray:
+    """(T, n) bool from (T, n, n) :func:`pair_distances`: robot i's nearest other centre is
+    within ``CONTACT`` × 2 radii at frame t."""
     return dist.min(-1) < 2 * CONTACT * radius
 
 
@@ -120,13 +126,20 @@ COLUMNS = (
 )
 
 
-def cell_scores(run, start: int, length: int) -> dict[str, float]:
-    """F1@|E| of the oracles and of distance ranking, and the window's contact share."""
+def run_arrays(run) -> tuple:
+    """What every cell of one episode reads: the law terms, pair distances and contacts."""
+    states, _, _, cfg = run
+    dist = pair_distances(states)
+    return law_terms(states, cfg), dist, touching(dist, cfg.robot_radius)
+
+
+def cell_scores(run, arrays, start: int, length: int) -> dict[str, float]:
+    """F1@|E| of the oracles and of distance ranking, and the window's contact shares;
+    ``arrays`` = :func:`run_arrays` of ``run``."""
     states, graphs, nominal, cfg = run
+    terms, dist, contact = arrays
     sl = slice(start, start + length)
     truth = torch.from_numpy((graphs[sl].mean(0) > 0.1) * 1.0)[None]
-    terms = law_terms(states, cfg)
-    contact = touching(states, cfg.robot_radius)
     window = torch.from_numpy(states[sl, :, :2].transpose(1, 0, 2))
     preds = {
         "oracle": oracle_scores(states, nominal, terms, start, length, cfg.dt),
@@ -134,12 +147,17 @@ def cell_scores(run, start: int, length: int) -> dict[str, float]:
         "neg_mean_distance": baselines.neg_mean_distance(window).numpy(),
     }
     out = {k: float(metrics.f1_at_k(torch.from_numpy(v)[None], truth)) for k, v in preds.items()}
-    pos = states[sl, :, :2]
-    gap = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1).min(0)
-    iu = np.triu_indices(pos.shape[1], 1)
-    touched = gap[iu] < 2 * CONTACT * cfg.robot_radius  # pairs that touch in the window
+    iu = np.triu_indices(states.shape[1], 1)
+    touched = dist[sl].min(0)[iu] < 2 * CONTACT * cfg.robot_radius  # pairs touching in the window
     linked = float(truth[0].numpy()[iu][touched].mean()) if touched.any() else float("nan")
     return {**out, "contact_frames": float(contact[sl].mean()), "linked_touching": linked}
+
+
+def _cell(key: str, value: float) -> str:
+    """One table cell: a percentage for the contact share, a dash where no pair touched."""
+    if key == "contact_frames":
+        return f"{100 * value:.1f} %"
+    return "–" if np.isnan(value) else f"{value:.3f}"
 
 
 def _mean(values: list[float]) -> float:
@@ -154,8 +172,11 @@ def main() -> None:
     rows = []
     for c, (name, options) in enumerate(FLOCKING_CONFIGS.items()):
         runs = [episode(options, seed=4000 + 10 * c + e) for e in range(2)]
+        arrays = [run_arrays(run) for run in runs]
         for start, length in ((0, 10), (0, 25), (0, 50), (0, 100), (50, 50), (50, 100)):
-            got = [cell_scores(run, start, length) for run in runs]
+            got = [
+                cell_scores(run, arr, start, length) for run, arr in zip(runs, arrays, strict=True)
+            ]
             rows.append(
                 (
                     name,
@@ -178,14 +199,7 @@ def main() -> None:
         "|---|---|---|" + "---|" * len(COLUMNS),
     ]
     for name, start, length, v in rows:
-        cells = [
-            f"{100 * v[k]:.1f} %"
-            if k == "contact_frames"
-            else "–"
-            if np.isnan(v[k])
-            else f"{v[k]:.3f}"
-            for k, _ in COLUMNS
-        ]
+        cells = [_cell(k, v[k]) for k, _ in COLUMNS]
         lines.append(f"| {name} | {start} | {length} | " + " | ".join(cells) + " |")
     out = ROOT / "benchmarks/results/flocking_outage_oracle.md"
     out.write_text("\n".join(lines) + "\n")
