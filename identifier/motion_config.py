@@ -108,12 +108,11 @@ class MotionConfig:
         _check_int("local_samples", self.local_samples, 3)
         _check_int("hidden", self.hidden, 1)
         _check_int("node_rounds", self.node_rounds, 0)
-        for name in ("correction_bound", "precision_min_ratio", "prior_weight"):
+        for name in ("contact_margin", "correction_bound", "precision_min_ratio", "prior_weight"):
             _check_float(name, getattr(self, name), positive=False)
         for name in ("local_ridge", "global_ridge"):
             _check_float(name, getattr(self, name), positive=True)
         margin = self.contact_margin
-        _check_float("contact_margin", margin, positive=False)
         if margin != 0 and not margin > 1:
             raise ValueError(f"motion.contact_margin must be 0 (off) or > 1, got {margin!r}")
         if margin > 0 and not self.use_local:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -80,9 +82,8 @@ def test_dropped_frames_give_the_regression_on_the_kept_frames() -> None:
 def test_dropping_contact_frames_removes_the_spurious_partner() -> None:
     """Robot 0 follows a spring to robot 1; robot 2 (no link) bumps into it in 15 of 300
     frames with a strong, brief impulse (no pair ever comes closer than the contact
-    distance). With every frame the impulse makes robot 2 look like
-    an interaction partner; with the contact frames dropped its t-statistic is at noise level
-    and robot 1's stands."""
+    distance). With every frame the impulse makes robot 2 look like an interaction partner;
+    with the contact frames dropped its t-statistic is at noise level and robot 1's stands."""
     rng = np.random.default_rng(4)
     steps, dt = 300, 0.05
     x = np.zeros((3, steps, 2))
@@ -92,9 +93,8 @@ def test_dropping_contact_frames_removes_the_spurious_partner() -> None:
     hits = set(range(100, 300, 14))
     for t in range(1, steps):
         a = 0.3 * rng.normal(size=(3, 2))
-        a[0] += 2.0 * (
-            x[1, t - 1] - x[0, t - 1] - (1.0, 0.0)
-        )  # rest length 1 m (bodies never overlap)
+        # a spring of rest length 1 m: the bodies never come closer than the contact distance
+        a[0] += 2.0 * (x[1, t - 1] - x[0, t - 1] - (1.0, 0.0))
         if t in hits:  # a contact: robot 2 sits 2R from robot 0 and pushes it away
             x[2, t - 1] = x[0, t - 1] + (0.0, 2 * RADIUS)
             a[0] += -40.0 * (x[2, t - 1] - x[0, t - 1]) / (2 * RADIUS)
@@ -129,7 +129,5 @@ def test_dropping_contact_frames_removes_the_spurious_partner() -> None:
     ],
 )
 def test_contact_margin_is_validated(kwargs: dict, message: str) -> None:
-    import re
-
     with pytest.raises(ValueError, match=re.escape(message)):
         MotionConfig(**kwargs)
