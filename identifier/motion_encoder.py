@@ -116,9 +116,14 @@ def _global_features(
     acceleration regression's mean R² (B,)."""
     fit = acceleration_regression(x64, ridge=cfg.global_ridge)
     vel_t = velocity_regression(x64, ridge=cfg.global_ridge).tstat
-    stacked = torch.stack((fit.tstat, vel_t), dim=-1).to(dtype)
+    # every statistic is squashed in float64 and cast after: a noise-free window's t-statistic
+    # can pass float32's range (1e146 was seen), its signed log cannot
+    stacked = torch.stack((fit.tstat, vel_t), dim=-1)
     # the pooled evidence of both equations, t_ij + t_ji, before any squashing
-    parts = [_symmetric(_slog(stacked)), _slog(stacked + stacked.transpose(1, 2))]
+    parts = [
+        _symmetric(_slog(stacked).to(dtype)),
+        _slog(stacked + stacked.transpose(1, 2)).to(dtype),
+    ]
     if cfg.attractive:  # one solve gives both: the attractive fit starts from the reciprocal one
         acc, acc_free, acc_sys = attractive_fit(x64, ridge=cfg.global_ridge)
         vel, vel_free, vel_sys = attractive_fit(x64, ridge=cfg.global_ridge, first_order=True)
@@ -126,13 +131,13 @@ def _global_features(
         acc_free = reciprocal_regression(x64, ridge=cfg.global_ridge)
         vel_free = reciprocal_regression(x64, ridge=cfg.global_ridge, first_order=True)
     if cfg.reciprocal:
-        parts.append(_slog(torch.stack((acc_free.tstat, vel_free.tstat), dim=-1).to(dtype)))
+        parts.append(_slog(torch.stack((acc_free.tstat, vel_free.tstat), dim=-1)).to(dtype))
     if cfg.attractive:
-        parts.append(_slog(torch.stack((acc.tstat, vel.tstat), dim=-1).to(dtype)))
+        parts.append(_slog(torch.stack((acc.tstat, vel.tstat), dim=-1)).to(dtype))
     if cfg.equal_gain:
         acc_eg = equal_gain_fit(acc_free.coef, acc_sys, acc.coef, acc.tstat).logit
         vel_eg = equal_gain_fit(vel_free.coef, vel_sys, vel.coef, vel.tstat).logit
-        parts.append(_slog(torch.stack((acc_eg, vel_eg), dim=-1).to(dtype)))
+        parts.append(_slog(torch.stack((acc_eg, vel_eg), dim=-1)).to(dtype))
     return parts, fit.r2.mean(-1).to(dtype)
 
 

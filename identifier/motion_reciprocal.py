@@ -95,10 +95,11 @@ class _Lyapunov:
 
 def _systems(
     x: torch.Tensor, first_order: bool
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None, int]:
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None, int]:
     """Centred normal-equation pieces: K (B, n, n), H (B, n, n) with H_ij = <target_i, x_j>
-    (own velocity partialled out), the targets' residual squares (B, n), ũ (B, n, n) or None,
-    and the columns each equation loses to the intercepts and the own velocity."""
+    (own velocity partialled out), the targets' squares after that (B, n, >= 0) and before it
+    (B, n), ũ (B, n, n) or None, and the columns each equation loses to the intercepts and the
+    own velocity."""
     if first_order:
         if x.shape[2] < 3:
             raise ValueError(f"a motion window needs d >= 3 frames, got d = {x.shape[2]}")
@@ -111,13 +112,14 @@ def _systems(
     rhs = y @ p.transpose(1, 2)
     target_sq = y.pow(2).sum(-1)
     if own is None:
-        return gram, rhs, target_sq, None, s
+        return gram, rhs, target_sq, target_sq, None, s
     v = _centre_axes(own)
     vv = v.pow(2).sum(-1).clamp_min(torch.finfo(x.dtype).tiny)  # (B, n)
     vy = (v * y).sum(-1)
     u_tilde = (v @ p.transpose(1, 2)) / vv.sqrt().unsqueeze(-1)  # row i: <v_i, x_j> / |v_i|
     rhs = rhs - u_tilde * (vy / vv.sqrt()).unsqueeze(-1)
-    return gram, rhs, target_sq - vy * vy / vv, u_tilde, s + 1
+    partialled = (target_sq - vy * vy / vv).clamp_min(0.0)  # >= 0 up to rounding
+    return gram, rhs, partialled, target_sq, u_tilde, s + 1
 
 
 class _RankOne:
@@ -182,7 +184,7 @@ def reciprocal_fit(
         raise ValueError(f"x must be a (B, n, d, s) tensor with n >= 2, got {tuple(x.shape)}")
     if not ridge >= 0:
         raise ValueError(f"ridge must be >= 0, got {ridge}")
-    gram, rhs, target_sq, u_tilde, own_cols = _systems(x, first_order)
+    gram, rhs, target_sq, raw_sq, u_tilde, own_cols = _systems(x, first_order)
     n = rhs.shape[1]
     eye = torch.eye(n, dtype=x.dtype, device=x.device)
     scale = torch.diagonal(gram, dim1=1, dim2=2).mean(-1)
@@ -204,8 +206,10 @@ def reciprocal_fit(
     dof = max(n * (frames * x.shape[3] - own_cols) - n * (n + 1) // 2, 1)
     tiny = torch.finfo(x.dtype).tiny
     # floored at 1e-12 of the targets' mean square: a noise-free window (rounding residuals
-    # only) keeps finite, ordered t-statistics instead of coef / 0
-    floor = 1e-12 * target_sq.sum(-1) / (n * frames * x.shape[3]) + tiny
+    # only) keeps finite, ordered t-statistics instead of coef / 0. The square is taken before
+    # the own velocity is partialled out: a window whose every acceleration is its own
+    # velocity's multiple (one decaying mode) leaves nothing after it, and 0 is no scale
+    floor = 1e-12 * raw_sq.sum(-1) / (n * frames * x.shape[3]) + tiny
     sigma2 = torch.maximum(rss.sum(-1) / dof, floor)
     se = (sigma2.view(-1, 1, 1) * var.clamp_min(0.0)).clamp_min(tiny).sqrt()
     r2 = (1.0 - rss / target_sq.clamp_min(tiny)).clamp(0.0, 1.0)

@@ -1,0 +1,76 @@
+"""Windows without pair evidence keep every statistic and the model finite.
+
+Seed 1 of `swarmgraph train-motion` died at update 2439 on such a window: a noise-free formation
+transient (n = 5, 75 frames) in which every robot decays onto its slot in one common mode, so
+each acceleration is exactly its own velocity's multiple. The reciprocal regression's variance
+floor was taken from the targets after the own velocity was partialled out (0 there), its
+t-statistics reached 4e146 and turned into inf when cast to float32.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from identifier import GraphIdentifier, IdentifierConfig
+from identifier import motion_encoder as encoder_module
+from identifier.motion import Regression
+from identifier.motion_attractive import attractive_regression
+from identifier.motion_reciprocal import reciprocal_regression
+
+
+def one_mode_window(n: int = 5, frames: int = 75, seed: int = 0) -> torch.Tensor:
+    """(1, n, frames, 2) float64: x_i(t) = c_i + a_i r^t, every robot in one decaying mode
+    (displacements halve every 8 frames), so acceleration = const × own velocity exactly."""
+    g = torch.Generator().manual_seed(seed)
+    slots = torch.randn(n, 1, 2, generator=g, dtype=torch.float64) * 2.0
+    offsets = torch.randn(n, 1, 2, generator=g, dtype=torch.float64)
+    decay = 0.5 ** (torch.arange(frames, dtype=torch.float64) / 8.0)
+    return (slots + offsets * decay.view(1, -1, 1)).unsqueeze(0)
+
+
+@pytest.mark.parametrize("fit", [reciprocal_regression, attractive_regression])
+def test_a_one_mode_window_carries_no_pair_evidence(fit) -> None:  # type: ignore[no-untyped-def]
+    """No pair term explains anything the own velocity did not: finite, small t-statistics.
+    40 seeded windows: in two of them (seeds 10 and 33) the partialled targets round below 0,
+    which gave 4e146 before the floor was taken from the raw targets."""
+    tstat = fit(torch.cat([one_mode_window(seed=s) for s in range(40)])).tstat
+    assert bool(torch.isfinite(tstat).all())
+    assert float(tstat.abs().max()) < 5.0
+
+
+def test_the_motion_model_stays_finite_on_a_one_mode_window() -> None:
+    """Features, adjacency and logits of the preset are finite on the window, in float32 as
+    in training (float64 positions given, the learned parts cast)."""
+    torch.manual_seed(0)
+    model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
+    x = torch.cat([one_mode_window(seed=s) for s in (8, 24, 35)])
+    with torch.no_grad():
+        feats = model.encoder.features(x.float(), exact=x)
+        out = model.identify(x)
+    assert bool(torch.isfinite(feats).all())
+    assert bool(torch.isfinite(out.adj).all())
+    assert out.logits is not None and bool(torch.isfinite(out.logits).all())
+
+
+def test_a_tstat_beyond_float32_range_gives_finite_features(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Statistics are squashed in float64 and cast after, so a float64 t-statistic of 1e100
+    (finite) is a feature of about log(1e100) = 230, not inf."""
+    real = encoder_module.acceleration_regression
+
+    def huge(x: torch.Tensor, *, ridge: float) -> Regression:
+        fit = real(x, ridge=ridge)
+        return Regression(fit.coef, fit.tstat * 1e100, fit.residual_rms, fit.r2)
+
+    monkeypatch.setattr(encoder_module, "acceleration_regression", huge)
+    torch.manual_seed(0)
+    model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
+    x = one_mode_window()
+    with torch.no_grad():
+        feats = model.encoder.features(x.float(), exact=x)
+    assert bool(torch.isfinite(feats).all())
+    assert float(feats.abs().max()) > math.log(1e90)  # the huge statistic did reach a feature
