@@ -9,13 +9,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from test_motion_failure import tiny_motion
 from test_run_dirs import _offline, tiny
 
-from identifier import IdentifierConfig
 from identifier.checkpoint import load_checkpoint
 from training.core.provenance import ROOT, provenance
 from training.gaussian import GaussianTrainConfig, train_gaussian
-from training.motion import MixtureConfig, MotionTrainConfig, train_motion
+from training.motion import train_motion
 from training.offline import train_offline
 from training.online import train_online
 
@@ -77,17 +77,7 @@ def test_gaussian_refuses_a_field_its_recipe_ignores(tmp_path: Path) -> None:
 
 
 def test_motion_checkpoint(tmp_path: Path) -> None:
-    mix = MixtureConfig(
-        weights=(0.0, 0.0, 0.0, 1.0), physical_robots=(5,), physical_episodes=1,
-        physical_steps=120, transient_robots=(5,), transient_episodes=1, transient_steps=60,
-        flocking_robots=(5,), flocking_episodes=1, flocking_steps=20, flocking_window=(5, 8),
-        gaussian_robots=(5, 6), gaussian_samples=(50, 60),
-    )  # fmt: skip
-    cfg = MotionTrainConfig(
-        steps=1, batch_size=2, warm_batches=0, progress=False, seed=5, mixture=mix,
-        out=str(tmp_path / "m.pt"), checkpoint_every=1, log_every=1,
-        identifier=IdentifierConfig.motion_aware().replace(solver={"iterations": 20}),
-    )  # fmt: skip
+    cfg = dataclasses.replace(tiny_motion(tmp_path), steps=1)
     train_motion(cfg)
     # every source of the mix is named, the transients included (the shipped motion.pt's
     # description, written before this check, leaves them out)

@@ -24,11 +24,12 @@ from identifier.checkpoint import save_checkpoint
 from identifier.motion_encoder import MotionEncoder
 from training.core.model import seeded_model
 from training.core.provenance import provenance
+from training.core.runtime import atomic_write
 from training.core.step import train_step
 from training.motion.config import MotionTrainConfig, check_motion
 from training.motion.mixture import MixtureConfig, WindowMixture
 
-__all__ = ["data_description", "main", "summary", "train_motion", "warm_start"]
+__all__ = ["data_description", "failed_batch_path", "main", "summary", "train_motion", "warm_start"]
 
 
 def data_description(cfg: MixtureConfig) -> str:
@@ -83,6 +84,45 @@ def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict)
     save_checkpoint(cfg.out, model, **meta, steps_done=step, train_config=config)
 
 
+def failed_batch_path(cfg: MotionTrainConfig) -> Path:
+    """Where an update that raised leaves its batch: ``<out>.failed_batch.npz``."""
+    return Path(f"{cfg.out}.failed_batch.npz")
+
+
+def _update(
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    cfg: MotionTrainConfig,
+    step: int,
+    source: str,
+    states: np.ndarray,
+    target: np.ndarray,
+) -> float:
+    """One update on (B, n, d, s) ``states`` and (B, n, n) ``target``; returns its loss.
+
+    If it raises (e.g. a non-finite solver input), the batch is written atomically to
+    :func:`failed_batch_path` and the error is raised again (same type, so the CLI reports it
+    as before) naming the update, the source, the shape and that file: one bad window out of
+    thousands can then be replayed instead of re-sampled.
+    """
+    x, y = torch.from_numpy(states), torch.from_numpy(target).float()
+    edges = (y > 0).sum(dim=(1, 2)) / 2
+    try:
+        out = train_step(
+            model, optimizer, x, y, grad_clip=cfg.grad_clip,
+            item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
+        )  # fmt: skip
+    except (ValueError, FloatingPointError) as err:
+        path = failed_batch_path(cfg)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda f: np.savez(f, states=states, target=target))
+        raise type(err)(
+            f"update {step + 1} failed on a {source} batch of shape {tuple(states.shape)} "
+            f"(saved to {path}; the last checkpoint is {cfg.out}): {err}"
+        ) from err
+    return out.loss
+
+
 def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
     """Train as configured, write ``cfg.out`` and return the model."""
     check_motion(cfg)
@@ -106,13 +146,8 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
             source, states, target = mixture.sample(cfg.batch_size)
             # float64 positions: the model casts them for its learned parts and keeps them for
             # its fixed statistics, exactly as at evaluation
-            x, y = torch.from_numpy(states), torch.from_numpy(target).float()
-            edges = (y > 0).sum(dim=(1, 2)) / 2
-            out = train_step(
-                model, optimizer, x, y, grad_clip=cfg.grad_clip,
-                item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
-            )  # fmt: skip
-            history.setdefault(source, []).append(out.loss)
+            loss = _update(model, optimizer, cfg, step, source, states, target)
+            history.setdefault(source, []).append(loss)
             bar.update(1)
             if (step + 1) % cfg.log_every == 0:
                 row = {k: float(np.mean(v[-cfg.log_every :])) for k, v in history.items()}

@@ -1,0 +1,64 @@
+"""An update of `swarmgraph train-motion` that raises leaves its batch and the last checkpoint,
+and says which update, which source and where the batch is."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from identifier import IdentifierConfig
+from identifier.checkpoint import load_checkpoint
+from training.motion import MixtureConfig, MotionTrainConfig, run, train_motion
+
+
+def tiny_motion(tmp_path: Path) -> MotionTrainConfig:
+    """Four updates on 2 Gaussian windows of 5-6 robots (every source's pool kept tiny)."""
+    mix = MixtureConfig(
+        weights=(0.0, 0.0, 0.0, 1.0), physical_robots=(5,), physical_episodes=1,
+        physical_steps=120, transient_robots=(5,), transient_episodes=1, transient_steps=60,
+        flocking_robots=(5,), flocking_episodes=1, flocking_steps=20, flocking_window=(5, 8),
+        gaussian_robots=(5, 6), gaussian_samples=(50, 60),
+    )  # fmt: skip
+    return MotionTrainConfig(
+        steps=4, batch_size=2, warm_batches=0, progress=False, seed=5, mixture=mix,
+        out=str(tmp_path / "m.pt"), checkpoint_every=1, log_every=1,
+        identifier=IdentifierConfig.motion_aware().replace(solver={"iterations": 20}),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("error", [ValueError, FloatingPointError])
+def test_a_failed_update_saves_its_batch_and_names_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: type[Exception]
+) -> None:
+    real = run.train_step
+    seen: list[tuple[torch.Tensor, torch.Tensor]] = []
+
+    def third_fails(model: Any, optimizer: Any, x: torch.Tensor, y: torch.Tensor, **kw: Any) -> Any:
+        seen.append((x.clone(), y.clone()))
+        if len(seen) == 3:
+            raise error("dist must be finite, got a tensor containing nan")
+        return real(model, optimizer, x, y, **kw)
+
+    monkeypatch.setattr(run, "train_step", third_fails)
+    cfg = tiny_motion(tmp_path)
+    pattern = r"update 3 failed on a gaussian batch of shape \(2, \d+, \d+, \d+\) \(saved to "
+    with pytest.raises(error, match=pattern) as info:
+        train_motion(cfg)
+    assert "dist must be finite" in str(info.value)  # the cause is kept in the message
+    assert isinstance(info.value.__cause__, error)
+    saved = np.load(run.failed_batch_path(cfg))
+    x, y = seen[2]
+    np.testing.assert_array_equal(saved["states"], x.numpy())  # the very batch that failed
+    np.testing.assert_array_equal(saved["target"], y.numpy())
+    assert load_checkpoint(cfg.out)["steps_done"] == 2  # the updates before it are kept
+
+
+def test_a_run_without_failure_leaves_no_batch_file(tmp_path: Path) -> None:
+    cfg = tiny_motion(tmp_path)
+    train_motion(cfg)
+    assert not run.failed_batch_path(cfg).exists()
+    assert load_checkpoint(cfg.out)["steps_done"] == 4
