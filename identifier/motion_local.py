@@ -102,7 +102,10 @@ def local_regression(
     rhs = (x @ y.unsqueeze(-1)).squeeze(-1)
     total = y.pow(2).sum(-1)
     _, tstat, rss = solve_normal_equations(gram, rhs, total, samples, ridge)
-    r2 = 1.0 - rss / total.clamp_min(torch.finfo(total.dtype).tiny)
+    # a robot that never accelerates has nothing to explain: R² = 1 as before, but without the
+    # gradient 1/tiny of a clamped denominator (it overflowed float32 and gave inf × 0 = NaN)
+    moving = total > 0
+    r2 = torch.where(moving, 1.0 - rss / torch.where(moving, total, 1.0), 1.0)
     return tstat[..., : k * m].reshape(bsz, n, k, m), r2.clamp(0.0, 1.0)
 
 

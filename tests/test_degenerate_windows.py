@@ -16,8 +16,9 @@ import torch
 
 from identifier import GraphIdentifier, IdentifierConfig
 from identifier import motion_encoder as encoder_module
-from identifier.motion import Regression
+from identifier.motion import Regression, finite_differences, standardize_positions
 from identifier.motion_attractive import attractive_regression
+from identifier.motion_local import MessageBasis, local_regression, nearest
 from identifier.motion_reciprocal import reciprocal_regression
 
 
@@ -74,3 +75,22 @@ def test_a_tstat_beyond_float32_range_gives_finite_features(
         feats = model.encoder.features(x.float(), exact=x)
     assert bool(torch.isfinite(feats).all())
     assert float(feats.abs().max()) > math.log(1e90)  # the huge statistic did reach a feature
+
+
+def test_a_robot_that_never_moves_leaves_the_local_regression_gradient_finite() -> None:
+    """Seed 2 of train-motion died of this: in a noise-free transient two of five robots sat on
+    their slots (acceleration exactly 0), the learned local regression's R² divided by a
+    clamped 0, and its gradient (1/tiny, times the upstream one) overflowed float32 into
+    inf × 0 = NaN, which Adam spread to every weight."""
+    torch.manual_seed(0)
+    basis = MessageBasis(1, 16)
+    g = torch.Generator().manual_seed(3)
+    x = torch.cumsum(torch.randn(1, 5, 60, 2, generator=g), dim=2)
+    x[:, 1] = x[:, 1, :1]  # robot 1 never moves
+    pos, vel, acc = finite_differences(standardize_positions(x))
+    nbr = nearest((pos.unsqueeze(2) - pos.unsqueeze(1)).norm(dim=-1).mean(-1), 4)
+    _, r2 = local_regression(pos, vel, acc, nbr, basis, torch.ones(1), 1e-3)
+    assert float(r2[0, 1].detach()) == 1.0  # nothing to explain, as before
+    (10.0 * r2.sum()).backward()
+    grads = [p.grad for p in basis.parameters()]
+    assert all(gr is not None and bool(torch.isfinite(gr).all()) for gr in grads)

@@ -1,5 +1,6 @@
-"""An update of `swarmgraph train-motion` that raises leaves its batch and the last checkpoint,
-and says which update, which source and where the batch is."""
+"""Updates that go wrong: one whose gradient is not finite applies nothing, and one of
+`swarmgraph train-motion` that raises leaves its batch and the last checkpoint and says which
+update, which source and where the batch is."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ import numpy as np
 import pytest
 import torch
 
-from identifier import IdentifierConfig
+from identifier import GraphIdentifier, IdentifierConfig
 from identifier.checkpoint import load_checkpoint
+from training.core.step import train_step
 from training.motion import MixtureConfig, MotionTrainConfig, run, train_motion
 
 
@@ -62,3 +64,26 @@ def test_a_run_without_failure_leaves_no_batch_file(tmp_path: Path) -> None:
     train_motion(cfg)
     assert not run.failed_batch_path(cfg).exists()
     assert load_checkpoint(cfg.out)["steps_done"] == 4
+
+
+@pytest.mark.parametrize("grad_clip", [0.0, 10.0])
+def test_a_non_finite_gradient_from_a_finite_loss_changes_nothing(grad_clip: float) -> None:
+    """Seed 2 of train-motion: one NaN gradient, Adam-stepped, turned every weight into NaN and
+    the next update died elsewhere; now the update that made it raises, nothing applied."""
+    torch.manual_seed(0)
+    model = GraphIdentifier(IdentifierConfig.motion_aware().replace(solver={"iterations": 20}))
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+    gen = torch.Generator().manual_seed(1)
+    x = torch.cumsum(torch.randn(2, 6, 40, 2, generator=gen, dtype=torch.float64), dim=2)
+    y = (torch.rand(2, 6, 6, generator=gen) < 0.4).float()
+    y = torch.triu(y, 1) + torch.triu(y, 1).transpose(1, 2)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    hook = next(model.parameters()).register_hook(lambda g: g * float("nan"))
+    with pytest.raises(FloatingPointError, match=r"non-finite gradient \(global norm nan\)"):
+        train_step(model, optimizer, x, y, grad_clip=grad_clip, aux_weight=3.0)
+    after = model.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)  # bit for bit
+    assert not optimizer.state  # Adam's moments were never touched
+    hook.remove()
+    train_step(model, optimizer, x, y, grad_clip=grad_clip, aux_weight=3.0)  # then it learns
+    assert any(not torch.equal(before[k], model.state_dict()[k]) for k in before)

@@ -97,6 +97,15 @@ def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
     return total
 
 
+@torch.no_grad()
+def grad_norm(params: list[torch.Tensor]) -> torch.Tensor:
+    """The 0-d global 2-norm of the gradients of ``params`` (those without one skipped)."""
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.tensor(0.0)
+    return torch.linalg.vector_norm(torch.stack([g.norm() for g in grads]))
+
+
 def train_step(
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
@@ -130,7 +139,8 @@ def train_step(
             modules every update (None: walked here).
 
     Raises:
-        FloatingPointError: if the loss is not finite; the parameters are left untouched.
+        FloatingPointError: if the loss or the gradient is not finite; the parameters (and
+            the optimiser's state) are left untouched.
     """
     if not all(m.training for m in model.modules()):  # train() sets each module's flag anew
         model.train()
@@ -142,8 +152,14 @@ def train_step(
     loss.backward()
     if after_backward is not None:
         after_backward()
-    if grad_clip > 0:
-        clip_grad_norm(list(model.parameters()) if params is None else params, grad_clip)
+    params = list(model.parameters()) if params is None else params
+    norm = clip_grad_norm(params, grad_clip) if grad_clip > 0 else grad_norm(params)
+    if not bool(torch.isfinite(norm)):  # Adam would spread it to every weight
+        optimizer.zero_grad(set_to_none=True)
+        raise FloatingPointError(
+            f"non-finite gradient (global norm {float(norm)!r}) from a finite loss "
+            f"{loss.item():.6g}; update skipped, the parameters are unchanged"
+        )
     optimizer.step()
     state = out.solver_state
     return StepOutput(
