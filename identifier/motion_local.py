@@ -13,7 +13,14 @@ from torch import nn
 from identifier.encoder import mlp
 from identifier.motion import solve_normal_equations
 
-__all__ = ["MessageBasis", "contact_frames", "local_regression", "nearest", "scatter_pairs"]
+__all__ = [
+    "MessageBasis",
+    "contact_frames",
+    "explained",
+    "local_regression",
+    "nearest",
+    "scatter_pairs",
+]
 
 
 class MessageBasis(nn.Module):
@@ -102,11 +109,15 @@ def local_regression(
     rhs = (x @ y.unsqueeze(-1)).squeeze(-1)
     total = y.pow(2).sum(-1)
     _, tstat, rss = solve_normal_equations(gram, rhs, total, samples, ridge)
-    # a robot that never accelerates has nothing to explain: R² = 1 as before, but without the
-    # gradient 1/tiny of a clamped denominator (it overflowed float32 and gave inf × 0 = NaN)
+    return tstat[..., : k * m].reshape(bsz, n, k, m), explained(rss, total).clamp(0.0, 1.0)
+
+
+def explained(rss: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
+    """R² = 1 − rss / total (any shape). A robot that never accelerates (total 0) has nothing
+    to explain: 1, without the gradient 1/tiny of a clamped denominator, which overflowed
+    float32 and gave inf × 0 = NaN (seed 2 of train-motion lost every weight to it)."""
     moving = total > 0
-    r2 = torch.where(moving, 1.0 - rss / torch.where(moving, total, 1.0), 1.0)
-    return tstat[..., : k * m].reshape(bsz, n, k, m), r2.clamp(0.0, 1.0)
+    return torch.where(moving, 1.0 - rss / torch.where(moving, total, 1.0), 1.0)
 
 
 def contact_frames(x: torch.Tensor, frames: torch.Tensor, margin: float) -> torch.Tensor:

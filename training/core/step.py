@@ -106,6 +106,19 @@ def grad_norm(params: list[torch.Tensor]) -> torch.Tensor:
     return torch.linalg.vector_norm(torch.stack([g.norm() for g in grads]))
 
 
+def _refuse_non_finite(
+    norm: torch.Tensor, loss: torch.Tensor, optimizer: torch.optim.Optimizer
+) -> None:
+    """Raise before the step if the global gradient norm is not finite: Adam would spread one
+    NaN to every weight (seed 2 of train-motion lost them all at update 297 that way)."""
+    if not bool(torch.isfinite(norm)):
+        optimizer.zero_grad(set_to_none=True)
+        raise FloatingPointError(
+            f"non-finite gradient (global norm {float(norm)!r}) from a finite loss "
+            f"{loss.item():.6g}; update skipped, the parameters are unchanged"
+        )
+
+
 def train_step(
     model: GraphIdentifier,
     optimizer: torch.optim.Optimizer,
@@ -154,12 +167,7 @@ def train_step(
         after_backward()
     params = list(model.parameters()) if params is None else params
     norm = clip_grad_norm(params, grad_clip) if grad_clip > 0 else grad_norm(params)
-    if not bool(torch.isfinite(norm)):  # Adam would spread it to every weight
-        optimizer.zero_grad(set_to_none=True)
-        raise FloatingPointError(
-            f"non-finite gradient (global norm {float(norm)!r}) from a finite loss "
-            f"{loss.item():.6g}; update skipped, the parameters are unchanged"
-        )
+    _refuse_non_finite(norm, loss, optimizer)
     optimizer.step()
     state = out.solver_state
     return StepOutput(
