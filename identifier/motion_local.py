@@ -113,10 +113,11 @@ def local_regression(
 
 
 def explained(rss: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
-    """R² = 1 − rss / total (any shape). A robot that never accelerates (total 0) has nothing
-    to explain: 1, without the gradient 1/tiny of a clamped denominator, which overflowed
-    float32 and gave inf × 0 = NaN (seed 2 of train-motion lost every weight to it)."""
-    moving = total > 0
+    """R² = 1 − rss / total (any shape). A robot that never accelerates (total 0, or below the
+    dtype's smallest normal number) has nothing to explain: 1, without the gradient 1/tiny of a
+    clamped denominator, which overflowed float32 and gave inf × 0 = NaN (seed 2 of
+    train-motion lost every weight to it)."""
+    moving = total > torch.finfo(total.dtype).tiny  # subnormal totals too: 1/total overflows
     return torch.where(moving, 1.0 - rss / torch.where(moving, total, 1.0), 1.0)
 
 

@@ -3,11 +3,11 @@
 On the flocking-outages episodes of :mod:`flocking_outage_oracle` (n = 50, 20 % of all pairs
 down), each robot's acceleration is regressed, as in the motion encoder's local block, on one
 message per candidate (its 16 nearest robots by window-mean distance) plus its own position,
-velocity and offsets, with the contact frames dropped (the encoder's detector, m = 1.1). Three
-messages are compared:
+velocity and offsets. The law and the window-fitted law drop the contact frames (the encoder's
+detector, m = 1.1: their best case, as for the oracle). Three messages are compared:
 
-* **learned**: the checkpoint's ``MessageBasis`` ``g(r)Δx + h(r)Δv``, exactly as the encoder
-  computes it;
+* **learned**: the checkpoint's ``MessageBasis`` ``g(r)Δx + h(r)Δv``, exactly as its encoder
+  computes it (its contact margin: the shipped model keeps the contact frames);
 * **law**: the env's own Olfati-Saber term of the pair (what the oracle regresses on), so the
   t-statistic is the best a one-message regression can do;
 * **window-fitted law**: a hat basis of r / (median nearest distance) for Δx and Δv, its
@@ -112,9 +112,13 @@ def cell(encoder: MotionEncoder, run, terms: np.ndarray, start: int, length: int
     nn_scale = (mean_d + 1e9 * torch.eye(n)).amin(-1).median(-1).values
     pos, vel, acc = finite_differences(x)
     keep = ~contact_frames(x, torch.arange(pos.shape[2]) + 1, MARGIN)
+    margin = encoder.cfg.contact_margin  # the learned column as the encoder runs it
+    own_keep = ~contact_frames(x, torch.arange(pos.shape[2]) + 1, margin) if margin else None
     with torch.no_grad():
-        learned, _ = local_regression(pos.float(), vel.float(), acc.float(), nbr, encoder.basis,
-                                      nn_scale.float(), encoder.cfg.local_ridge, keep)  # fmt: skip
+        learned, _ = local_regression(
+            pos.float(), vel.float(), acc.float(), nbr, encoder.basis, nn_scale.float(),
+            encoder.cfg.local_ridge, own_keep,
+        )  # fmt: skip
     ids = torch.arange(n)[:, None]
     f = torch.from_numpy((1 - BLEND) * terms[sl][:-2] + BLEND * terms[sl][1:-1])
     law_msg = f.permute(1, 2, 0, 3)[ids, nbr[0]]  # (n, k, T, 2): the pair's law term
@@ -147,6 +151,8 @@ def main() -> None:
     encoder = GraphIdentifier.from_checkpoint(args.checkpoint).encoder
     if not isinstance(encoder, MotionEncoder) or encoder.basis is None:
         raise SystemExit(f"{args.checkpoint}: not a motion model with a learned local basis")
+    if encoder.cfg.neighbours != K:
+        raise SystemExit(f"{args.checkpoint}: {encoder.cfg.neighbours} candidates, this table {K}")
     rows = []
     for c, (name, options) in enumerate(FLOCKING_CONFIGS.items()):
         runs = [episode(options, seed=4000 + 10 * c + e) for e in range(2)]
@@ -162,8 +168,10 @@ def main() -> None:
         f"`.venv/bin/python scripts/local_message_evidence.py --checkpoint {args.checkpoint}` "
         f"({time.perf_counter() - start_time:.0f} s): AUROC of the symmetrised t-statistic, "
         "linked against down pairs, among the pairs in communication range (window-mean nominal "
-        f"weight > 0.1) that are candidates both ways; {K} candidates, contact frames dropped "
-        f"(m = {MARGIN}); 2 episodes per configuration, n = 50, 20 % of all pairs down.",
+        f"weight > 0.1) that are candidates both ways; {K} candidates; contact frames dropped "
+        f"(m = {MARGIN}) for the law and the window-fitted law, as the checkpoint does "
+        f"(m = {encoder.cfg.contact_margin}, 0 = kept) for the learned message; 2 episodes per "
+        "configuration, n = 50, 20 % of all pairs down.",
         "",
         "| configuration | start | window | learned message | the law as message | "
         "window-fitted law | distance |",

@@ -19,7 +19,7 @@ from identifier import motion_encoder as encoder_module
 from identifier.motion import Regression, finite_differences, standardize_positions
 from identifier.motion_attractive import attractive_regression
 from identifier.motion_local import MessageBasis, local_regression, nearest
-from identifier.motion_reciprocal import reciprocal_regression
+from identifier.motion_reciprocal import _systems, reciprocal_regression
 
 
 def one_mode_window(n: int = 5, frames: int = 75, seed: int = 0) -> torch.Tensor:
@@ -37,7 +37,10 @@ def test_a_one_mode_window_carries_no_pair_evidence(fit) -> None:  # type: ignor
     """No pair term explains anything the own velocity did not: finite, small t-statistics.
     40 seeded windows: in two of them (seeds 10 and 33) the partialled targets round below 0,
     which gave 4e146 before the floor was taken from the raw targets."""
-    tstat = fit(torch.cat([one_mode_window(seed=s) for s in range(40)])).tstat
+    x = torch.cat([one_mode_window(seed=s) for s in range(40)])
+    _, _, partialled, raw, _, _ = _systems(x, first_order=False)
+    assert float((partialled.sum(-1) / raw.sum(-1)).max()) < 1e-12  # truly one mode each
+    tstat = fit(x).tstat
     assert bool(torch.isfinite(tstat).all())
     assert float(tstat.abs().max()) < 5.0
 
@@ -47,6 +50,8 @@ def test_the_motion_model_stays_finite_on_a_one_mode_window() -> None:
     in training (float64 positions given, the learned parts cast)."""
     torch.manual_seed(0)
     model = GraphIdentifier(IdentifierConfig.motion_aware()).eval()
+    # seeds whose *standardised* windows round the partialled squares below 0 (the encoder
+    # standardises first, so these differ from the raw windows' 10 and 33)
     x = torch.cat([one_mode_window(seed=s) for s in (8, 24, 35)])
     with torch.no_grad():
         feats = model.encoder.features(x.float(), exact=x)
@@ -91,6 +96,7 @@ def test_a_robot_that_never_moves_leaves_the_local_regression_gradient_finite() 
     nbr = nearest((pos.unsqueeze(2) - pos.unsqueeze(1)).norm(dim=-1).mean(-1), 4)
     _, r2 = local_regression(pos, vel, acc, nbr, basis, torch.ones(1), 1e-3)
     assert float(r2[0, 1].detach()) == 1.0  # nothing to explain, as before
+    # 10 × (1/tiny = 8.5e37) overflows float32, as the pair network's upstream gradient did
     (10.0 * r2.sum()).backward()
     grads = [p.grad for p in basis.parameters()]
     assert all(gr is not None and bool(torch.isfinite(gr).all()) for gr in grads)

@@ -4,10 +4,11 @@ update, which source and where the batch is."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 import torch
 
@@ -47,22 +48,57 @@ def test_a_failed_update_saves_its_batch_and_names_it(
 
     monkeypatch.setattr(run, "train_step", third_fails)
     cfg = tiny_motion(tmp_path)
-    pattern = r"update 3 failed on a gaussian batch of shape \(2, \d+, \d+, \d+\) \(saved to "
+    pattern = (
+        r"update 3 failed on a gaussian batch of shape \(2, \d+, \d+, \d+\) \(batch, weights "
+        r"and optimiser state saved to .*; the checkpoint of update 2 is "
+    )
     with pytest.raises(error, match=pattern) as info:
         train_motion(cfg)
     assert "dist must be finite" in str(info.value)  # the cause is kept in the message
     assert isinstance(info.value.__cause__, error)
-    saved = np.load(run.failed_batch_path(cfg))
+    saved = torch.load(run.failed_update_path(cfg), weights_only=True)
     x, y = seen[2]
-    np.testing.assert_array_equal(saved["states"], x.numpy())  # the very batch that failed
-    np.testing.assert_array_equal(saved["target"], y.numpy())
+    assert saved["update"] == 3 and saved["source"] == "gaussian"
+    assert torch.equal(saved["states"], x)  # the very batch that failed
+    assert torch.equal(saved["target"].float(), y)
     assert load_checkpoint(cfg.out)["steps_done"] == 2  # the updates before it are kept
+    # the weights and Adam's state it started from: replayed, the update gives the loss that
+    # update 3 of the same run without the failure logs
+    model = GraphIdentifier(cfg.identifier)
+    model.load_state_dict(saved["model"])
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr_at(2))
+    optimizer.load_state_dict(saved["optimizer"])
+    edges = (saved["target"] > 0).sum(dim=(1, 2)) / 2
+    replayed = real(model, optimizer, saved["states"], saved["target"].float(),
+                    grad_clip=cfg.grad_clip, item_weights=1.0 / edges.clamp_min(1.0),
+                    aux_weight=cfg.aux_weight)  # fmt: skip
+    monkeypatch.setattr(run, "train_step", real)
+    clean = dataclasses.replace(cfg, out=str(tmp_path / "clean" / "m.pt"))
+    train_motion(clean)
+    rows = [json.loads(line) for line in Path(f"{clean.out}.log.jsonl").read_text().splitlines()]
+    assert replayed.loss == pytest.approx(rows[2]["gaussian"], rel=1e-6)
 
 
-def test_a_run_without_failure_leaves_no_batch_file(tmp_path: Path) -> None:
+def test_another_error_keeps_its_type_and_gets_the_context_as_a_note(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def fails(*args: Any, **kw: Any) -> Any:
+        raise RuntimeError("linalg.eigh: the algorithm failed to converge")
+
+    monkeypatch.setattr(run, "train_step", fails)
     cfg = tiny_motion(tmp_path)
+    with pytest.raises(RuntimeError, match="failed to converge") as info:
+        train_motion(cfg)
+    assert any("update 1 failed" in note and "no checkpoint yet" in note
+               for note in info.value.__notes__)  # fmt: skip
+    assert run.failed_update_path(cfg).is_file()
+
+
+def test_a_run_without_failure_leaves_no_failure_file(tmp_path: Path) -> None:
+    cfg = tiny_motion(tmp_path)
+    run.failed_update_path(cfg).write_bytes(b"an earlier run's")  # replaced like the log
     train_motion(cfg)
-    assert not run.failed_batch_path(cfg).exists()
+    assert not run.failed_update_path(cfg).exists()
     assert load_checkpoint(cfg.out)["steps_done"] == 4
 
 

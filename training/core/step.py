@@ -101,9 +101,7 @@ def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> torch.Tensor:
 def grad_norm(params: list[torch.Tensor]) -> torch.Tensor:
     """The 0-d global 2-norm of the gradients of ``params`` (those without one skipped)."""
     grads = [p.grad for p in params if p.grad is not None]
-    if not grads:
-        return torch.tensor(0.0)
-    return torch.linalg.vector_norm(torch.stack([g.norm() for g in grads]))
+    return torch.nn.utils.get_total_norm(grads) if grads else torch.tensor(0.0)
 
 
 def _refuse_non_finite(

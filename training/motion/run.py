@@ -29,7 +29,14 @@ from training.core.step import train_step
 from training.motion.config import MotionTrainConfig, check_motion
 from training.motion.mixture import MixtureConfig, WindowMixture
 
-__all__ = ["data_description", "failed_batch_path", "main", "summary", "train_motion", "warm_start"]
+__all__ = [
+    "data_description",
+    "failed_update_path",
+    "main",
+    "summary",
+    "train_motion",
+    "warm_start",
+]
 
 
 def data_description(cfg: MixtureConfig) -> str:
@@ -84,9 +91,29 @@ def _save(model: GraphIdentifier, cfg: MotionTrainConfig, step: int, meta: dict)
     save_checkpoint(cfg.out, model, **meta, steps_done=step, train_config=config)
 
 
-def failed_batch_path(cfg: MotionTrainConfig) -> Path:
-    """Where an update that raised leaves its batch: ``<out>.failed_batch.npz``."""
-    return Path(f"{cfg.out}.failed_batch.npz")
+def failed_update_path(cfg: MotionTrainConfig) -> Path:
+    """Where an update that raised leaves what replays it: ``<out>.failed_update.pt``."""
+    return Path(f"{cfg.out}.failed_update.pt")
+
+
+def _save_failure(
+    cfg: MotionTrainConfig,
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    update: int,
+    source: str,
+    batch: tuple[np.ndarray, np.ndarray],
+) -> Path:
+    """Write, atomically, the batch, the weights and the optimiser state an update failed on."""
+    path = failed_update_path(cfg)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {
+        "update": update, "source": source,
+        "states": torch.from_numpy(batch[0]), "target": torch.from_numpy(batch[1]),
+        "model": model.state_dict(), "optimizer": optimizer.state_dict(),
+    }  # fmt: skip
+    atomic_write(path, lambda f: torch.save(record, f))
+    return path
 
 
 def _update(
@@ -95,16 +122,18 @@ def _update(
     cfg: MotionTrainConfig,
     step: int,
     source: str,
-    states: np.ndarray,
-    target: np.ndarray,
+    batch: tuple[np.ndarray, np.ndarray],
+    saved: int,
 ) -> float:
-    """One update on (B, n, d, s) ``states`` and (B, n, n) ``target``; returns its loss.
+    """One update on the (B, n, d, s) states and (B, n, n) target of ``batch``; its loss.
 
-    If it raises (e.g. a non-finite solver input), the batch is written atomically to
-    :func:`failed_batch_path` and the error is raised again (same type, so the CLI reports it
-    as before) naming the update, the source, the shape and that file: one bad window out of
-    thousands can then be replayed instead of re-sampled.
+    If it raises, the batch, the weights and the optimiser state it started from (a raising
+    update applies nothing) go to :func:`failed_update_path`, so the failure replays exactly;
+    the error names the update, the source, the shape, that file and the last checkpoint
+    (``saved``: its update, 0 for none yet). ValueError and FloatingPointError are raised
+    again with that text (the CLI prints their message); any other error gets it as a note.
     """
+    states, target = batch
     x, y = torch.from_numpy(states), torch.from_numpy(target).float()
     edges = (y > 0).sum(dim=(1, 2)) / 2
     try:
@@ -112,14 +141,17 @@ def _update(
             model, optimizer, x, y, grad_clip=cfg.grad_clip,
             item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
         )  # fmt: skip
-    except (ValueError, FloatingPointError) as err:
-        path = failed_batch_path(cfg)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, lambda f: np.savez(f, states=states, target=target))
-        raise type(err)(
+    except Exception as err:
+        path = _save_failure(cfg, model, optimizer, step + 1, source, batch)
+        last = f"the checkpoint of update {saved} is {cfg.out}" if saved else "no checkpoint yet"
+        text = (
             f"update {step + 1} failed on a {source} batch of shape {tuple(states.shape)} "
-            f"(saved to {path}; the last checkpoint is {cfg.out}): {err}"
-        ) from err
+            f"(batch, weights and optimiser state saved to {path}; {last}): {err}"
+        )
+        if type(err) in (ValueError, FloatingPointError):
+            raise type(err)(text) from err
+        err.add_note(text)
+        raise
     return out.loss
 
 
@@ -137,6 +169,8 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
         warm_start(model, mixture, cfg.warm_batches, cfg.batch_size)
     log_path = Path(f"{cfg.out}.log.jsonl")
     log_path.parent.mkdir(parents=True, exist_ok=True)
+    failed_update_path(cfg).unlink(missing_ok=True)  # an earlier run's, like its log
+    saved = 0
     history: dict[str, list[float]] = {}
     start = time.perf_counter()
     with log_path.open("w") as log, tqdm(total=cfg.steps, disable=not cfg.progress) as bar:
@@ -146,7 +180,7 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
             source, states, target = mixture.sample(cfg.batch_size)
             # float64 positions: the model casts them for its learned parts and keeps them for
             # its fixed statistics, exactly as at evaluation
-            loss = _update(model, optimizer, cfg, step, source, states, target)
+            loss = _update(model, optimizer, cfg, step, source, (states, target), saved)
             history.setdefault(source, []).append(loss)
             bar.update(1)
             if (step + 1) % cfg.log_every == 0:
@@ -157,6 +191,7 @@ def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
                 bar.set_postfix({k: f"{v:.3g}" for k, v in row.items() if k in history})
             if (step + 1) % cfg.checkpoint_every == 0:
                 _save(model, cfg, step + 1, meta)
+                saved = step + 1
     _save(model, cfg, cfg.steps, meta)
     return model.eval()
 
