@@ -50,7 +50,8 @@ def test_a_failed_update_saves_its_batch_and_names_it(
     cfg = tiny_motion(tmp_path)
     pattern = (
         r"update 3 failed on a gaussian batch of shape \(2, \d+, \d+, \d+\) \(batch, weights "
-        r"and optimiser state saved to .*; the checkpoint of update 2 is "
+        r"and optimiser state saved to .*, replayed by training.motion.run.replay_failed_update; "
+        r"the checkpoint of update 2 is "
     )
     with pytest.raises(error, match=pattern) as info:
         train_motion(cfg)
@@ -64,19 +65,12 @@ def test_a_failed_update_saves_its_batch_and_names_it(
     assert load_checkpoint(cfg.out)["steps_done"] == 2  # the updates before it are kept
     # the weights and Adam's state it started from: replayed, the update gives the loss that
     # update 3 of the same run without the failure logs
-    model = GraphIdentifier(cfg.identifier)
-    model.load_state_dict(saved["model"])
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr_at(2))
-    optimizer.load_state_dict(saved["optimizer"])
-    edges = (saved["target"] > 0).sum(dim=(1, 2)) / 2
-    replayed = real(model, optimizer, saved["states"], saved["target"].float(),
-                    grad_clip=cfg.grad_clip, item_weights=1.0 / edges.clamp_min(1.0),
-                    aux_weight=cfg.aux_weight)  # fmt: skip
     monkeypatch.setattr(run, "train_step", real)
+    replayed = run.replay_failed_update(cfg)
     clean = dataclasses.replace(cfg, out=str(tmp_path / "clean" / "m.pt"))
     train_motion(clean)
     rows = [json.loads(line) for line in Path(f"{clean.out}.log.jsonl").read_text().splitlines()]
-    assert replayed.loss == pytest.approx(rows[2]["gaussian"], rel=1e-6)
+    assert replayed == pytest.approx(rows[2]["gaussian"], rel=1e-6)
 
 
 def test_another_error_keeps_its_type_and_gets_the_context_as_a_note(

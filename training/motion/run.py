@@ -25,7 +25,7 @@ from identifier.motion_encoder import MotionEncoder
 from training.core.model import seeded_model
 from training.core.provenance import provenance
 from training.core.runtime import atomic_write
-from training.core.step import train_step
+from training.core.step import StepOutput, train_step
 from training.motion.config import MotionTrainConfig, check_motion
 from training.motion.mixture import MixtureConfig, WindowMixture
 
@@ -133,26 +133,51 @@ def _update(
     (``saved``: its update, 0 for none yet). ValueError and FloatingPointError are raised
     again with that text (the CLI prints their message); any other error gets it as a note.
     """
-    states, target = batch
-    x, y = torch.from_numpy(states), torch.from_numpy(target).float()
-    edges = (y > 0).sum(dim=(1, 2)) / 2
+    states = batch[0]
     try:
-        out = train_step(
-            model, optimizer, x, y, grad_clip=cfg.grad_clip,
-            item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
-        )  # fmt: skip
+        out = _batch_step(model, optimizer, cfg, batch)
     except Exception as err:
         path = _save_failure(cfg, model, optimizer, step + 1, source, batch)
         last = f"the checkpoint of update {saved} is {cfg.out}" if saved else "no checkpoint yet"
         text = (
             f"update {step + 1} failed on a {source} batch of shape {tuple(states.shape)} "
-            f"(batch, weights and optimiser state saved to {path}; {last}): {err}"
+            f"(batch, weights and optimiser state saved to {path}, replayed by "
+            f"training.motion.run.replay_failed_update; {last}): {err}"
         )
         if type(err) in (ValueError, FloatingPointError):
             raise type(err)(text) from err
         err.add_note(text)
         raise
     return out.loss
+
+
+def replay_failed_update(cfg: MotionTrainConfig) -> float:
+    """Run the update saved in :func:`failed_update_path` again, from the weights, Adam state
+    and batch it failed on (e.g. under ``torch.autograd.set_detect_anomaly(True)``, to find the
+    operation); returns its loss if it passes now, and raises what it raised otherwise."""
+    record = torch.load(failed_update_path(cfg), weights_only=True)
+    model = GraphIdentifier(cfg.identifier)
+    model.load_state_dict(record["model"])
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    optimizer.load_state_dict(record["optimizer"])  # the update's own learning rate with it
+    batch = (record["states"].numpy(), record["target"].numpy())
+    out = _batch_step(model, optimizer, cfg, batch)
+    return out.loss
+
+
+def _batch_step(
+    model: GraphIdentifier,
+    optimizer: torch.optim.Optimizer,
+    cfg: MotionTrainConfig,
+    batch: tuple[np.ndarray, np.ndarray],
+) -> StepOutput:
+    """:func:`training.core.step.train_step` on one batch, each graph's loss over its edges."""
+    x, y = torch.from_numpy(batch[0]), torch.from_numpy(batch[1]).float()
+    edges = (y > 0).sum(dim=(1, 2)) / 2
+    return train_step(
+        model, optimizer, x, y, grad_clip=cfg.grad_clip,
+        item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
+    )  # fmt: skip
 
 
 def train_motion(cfg: MotionTrainConfig) -> GraphIdentifier:
