@@ -33,6 +33,7 @@ __all__ = [
     "data_description",
     "failed_update_path",
     "main",
+    "replay_failed_update",
     "summary",
     "train_motion",
     "warm_start",
