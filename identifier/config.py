@@ -72,6 +72,9 @@ class IdentifierConfig:
         if self.encoder.kind == "motion" and self.features.standardize:
             rule = "left at False with encoder.kind='motion' (it does nothing there)"
             fail("features.standardize", True, rule)
+        if self.encoder.motion.weight_head and self.calibration.kind != "pairwise":
+            rule = "False unless calibration.kind='pairwise' (the head's term enters it)"
+            fail("encoder.motion.weight_head", True, rule)
 
     @classmethod
     def from_dict(cls, raw: dict[str, object], *, source: str = "config") -> IdentifierConfig:

@@ -90,13 +90,20 @@ class PairwiseCalibration(nn.Module):
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
 
-    def forward(self, w: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, w: torch.Tensor, y: torch.Tensor, extra: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """(B, n, n) solver weights and feature distances -> (B, n, n) weights in [0, 1).
+
+        ``extra``: an optional (B, n, n) term added inside the sigmoid (the motion encoder's
+        weight head r_ij); it takes the module form.
 
         Symmetric CPU inputs (the solver's and the encoder's always are symmetric) take
         :func:`identifier.pair_calibration.calibrate_upper`: the same map on the pairs i < j
         only, in native code; any other input the module form :meth:`full`.
         """
+        if extra is not None:
+            return self.full(w, y, extra)
         if native_ready(w, y, self.out.weight.shape[-1]):
             lin1, lin2 = self.net[0], self.net[2]
             assert isinstance(lin1, nn.Linear) and isinstance(lin2, nn.Linear)
@@ -105,13 +112,17 @@ class PairwiseCalibration(nn.Module):
             return calibrate_upper(w, y, self.eps, params)
         return self.full(w, y)
 
-    def full(self, w: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def full(
+        self, w: torch.Tensor, y: torch.Tensor, extra: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """:meth:`forward` on every ordered pair, as plain modules (any (..., n, n) input)."""
         n = w.shape[-1]
         off = 1.0 - torch.eye(n, dtype=w.dtype, device=w.device)
         u = torch.log(w.clamp_min(0.0) + self.eps)
         v = torch.log(y.clamp_min(torch.finfo(y.dtype).tiny)) * off
         z = self.slope * u + self.bias + self.out(self.net(torch.stack((u, v), dim=-1))).squeeze(-1)
+        if extra is not None:
+            z = z + extra
         return torch.sigmoid(z) * off
 
 
@@ -217,10 +228,10 @@ class GraphIdentifier(nn.Module):
             An :class:`Identification`.
         """
         x = self._check(states)
-        logits = None
+        logits = extra = None
         if isinstance(self.encoder, MotionEncoder):
             # the caller's states too: the fixed statistics are computed in float64 from them
-            feat_dist, alpha, beta, logits = self.encoder(x, exact=states)
+            feat_dist, alpha, beta, logits, extra = self.encoder(x, exact=states)
         else:
             if self.config.features.standardize:
                 x = standardize(x)
@@ -237,7 +248,7 @@ class GraphIdentifier(nn.Module):
             dist, alpha, beta, None if state is None else state.restart()
         )
         if self.pairwise is not None:
-            adj = self.pairwise(solver_adj, feat_dist)
+            adj = self.pairwise(solver_adj, feat_dist, extra)
         elif self.calibration is not None:
             adj = self.calibration(solver_adj)
         else:

@@ -99,6 +99,14 @@ class MotionConfig:
     """c > 0: the pair network's output enters the logit as ``c·tanh(net / c)``, a correction of
     at most ±c to the fixed prior, so strong fixed evidence (a noise-free window's regression)
     cannot be overturned by the network extrapolating; 0: unbounded (the first checkpoints)."""
+    weight_head: bool = False
+    """A learned per-pair term r_ij (a linear read-out of the pair network's embedding, which
+    sees the distances and the window context) added inside the pairwise calibration,
+    ``σ(a·log(w + ε) + c + MLP(log(w + ε), log y) + r_ij)``: the output weight may then depend
+    on the pair's geometry, not only on its solver weight and logit (flocking truths are graded
+    by distance, and Algorithm 1's degree barrier shrinks every weight of a dense window); it
+    starts at 0, so the model starts as without it. Needs the pairwise calibration. False: the
+    checkpoints before it."""
 
     def __post_init__(self) -> None:
         """Validate every field (ValueError naming the field and the value)."""
@@ -135,6 +143,7 @@ class MotionConfig:
             "attractive",
             "equal_gain",
             "equal_gain_prior",
+            "weight_head",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"motion.{name} must be a bool, got {getattr(self, name)!r}")

@@ -170,6 +170,11 @@ class MotionEncoder(nn.Module):
         self.head_alpha = mlp(head_layers, out_tanh=False, zero_last=True)
         self.head_beta = mlp(head_layers, out_tanh=False, zero_last=True)
         self.head_scale = head_scale
+        self.weight_head: nn.Linear | None = None
+        if cfg.weight_head:  # r_ij starts at 0: the model starts as without it
+            self.weight_head = nn.Linear(cfg.hidden, 1)
+            nn.init.zeros_(self.weight_head.weight)
+            nn.init.zeros_(self.weight_head.bias)
 
     def prior(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) features -> (B, n, n) fixed logits: ``prior_weight`` × the acceleration
@@ -266,7 +271,7 @@ class MotionEncoder(nn.Module):
 
     def forward(
         self, states: torch.Tensor, exact: torch.Tensor | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """Encode a batch of windows.
 
         Args:
@@ -274,13 +279,15 @@ class MotionEncoder(nn.Module):
             exact: the same positions at the caller's precision (see :meth:`features`).
 
         Returns:
-            Y (B, n, n) = exp(−logits) off the diagonal (0 on it), α (B,), β (B,) and the
-            logits (B, n, n) (large for edges; diagonal 0).
+            Y (B, n, n) = exp(−logits) off the diagonal (0 on it), α (B,), β (B,), the
+            logits (B, n, n) (large for edges; diagonal 0) and the weight head's (B, n, n)
+            symmetric term r_ij for the pairwise calibration (None without ``weight_head``).
         """
         n = states.shape[1]
         off = offdiag_mask(n, dtype=states.dtype, device=states.device)
         feats = self.features(states, exact)
-        net = self.pairs(feats)
+        net, emb = self.pairs.logits_and_embedding(feats)
+        weight = None if self.weight_head is None else self.weight_head(emb).squeeze(-1) * off
         bound = self.cfg.correction_bound
         if bound > 0:  # a bounded correction: the fixed prior's strong evidence stands
             net = bound * torch.tanh(net / bound)
@@ -290,4 +297,4 @@ class MotionEncoder(nn.Module):
         b = self.head_scale
         alpha = torch.exp(b * torch.tanh(self.head_alpha(z))).squeeze(-1)
         beta = torch.exp(-b * torch.tanh(self.head_beta(z))).squeeze(-1)
-        return dist, alpha, beta, logits
+        return dist, alpha, beta, logits, weight

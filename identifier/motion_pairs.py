@@ -46,6 +46,11 @@ class PairNetwork(nn.Module):
 
     def forward(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, n, n, width) symmetric features -> (B, n, n) symmetric logits."""
+        return self.logits_and_embedding(feats)[0]
+
+    def logits_and_embedding(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, n, n, width) symmetric features -> (B, n, n) symmetric logits and the
+        (B, n, n, hidden) pair embedding after the aggregation rounds (symmetric in i, j)."""
         n = feats.shape[1]
         off = offdiag_mask(n, dtype=feats.dtype, device=feats.device)
         z = (feats - self.feat_mean) / self.feat_scale
@@ -55,7 +60,7 @@ class PairNetwork(nn.Module):
             hi, hj = h.unsqueeze(2), h.unsqueeze(1)
             e = e + layer(torch.cat([e, hi + hj, hi * hj], dim=-1))
         logit = (self.out(e) + self.skip(self.readout_inputs(z))).squeeze(-1)
-        return 0.5 * (logit + logit.transpose(1, 2))
+        return 0.5 * (logit + logit.transpose(1, 2)), e
 
     @staticmethod
     def readout_inputs(z: torch.Tensor) -> torch.Tensor:
