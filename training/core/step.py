@@ -49,8 +49,10 @@ def _loss(
     target: torch.Tensor,
     item_weights: torch.Tensor | None,
     aux_weight: float,
+    output_weight: float = 0.0,
 ) -> torch.Tensor:
-    """The (weighted) mean paper loss, plus ``aux_weight`` × the pair-logit term."""
+    """The (weighted) mean paper loss, plus ``aux_weight`` × the pair-logit term, plus
+    ``output_weight`` × the same cross-entropy of the output weights (in (0, 1))."""
     per_item = paper_loss(out.adj, target)
     if item_weights is not None:
         if item_weights.shape != per_item.shape:
@@ -62,6 +64,10 @@ def _loss(
     loss = per_item.mean()
     if aux_weight > 0 and out.logits is not None:
         loss = loss + aux_weight * pair_bce(out.logits, target).mean()
+    if output_weight > 0:
+        eps = 1e-6  # the output is a probability-like weight; log(0) never taken
+        p = out.adj.clamp(eps, 1.0 - eps)
+        loss = loss + output_weight * pair_bce(torch.log(p) - torch.log1p(-p), target).mean()
     return loss
 
 
@@ -128,6 +134,7 @@ def train_step(
     after_backward: Callable[[], None] | None = None,
     item_weights: torch.Tensor | None = None,
     aux_weight: float = 0.0,
+    output_weight: float = 0.0,
     params: list[torch.Tensor] | None = None,
 ) -> StepOutput:
     """Identify ``states``, score against ``target`` with the paper's loss, take one step.
@@ -146,18 +153,18 @@ def train_step(
         aux_weight: weight of an auxiliary ranking term for models with pair logits (the motion
             encoder): the mean binary cross-entropy of the logits against the target weights
             (clipped to [0, 1]) over the off-diagonal pairs. 0 (default): the paper loss alone.
-        params: ``list(model.parameters())``, kept by a loop so clipping does not walk the
-            modules every update (None: walked here).
+        output_weight: the same term on the output weights as probabilities (clamped to
+            [1e-6, 1 − 1e-6]), for the solver and calibration after the logits (0: none).
+        params: ``list(model.parameters())``, kept by a loop (None: walked here).
 
     Raises:
-        FloatingPointError: if the loss or the gradient is not finite; the parameters (and
-            the optimiser's state) are left untouched.
+        FloatingPointError: a non-finite loss or gradient; parameters and optimiser untouched.
     """
     if not all(m.training for m in model.modules()):  # train() sets each module's flag anew
         model.train()
     optimizer.zero_grad(set_to_none=True)
     out = model.identify(states, state=solver_state)
-    loss = _loss(out, target, item_weights, aux_weight)
+    loss = _loss(out, target, item_weights, aux_weight, output_weight)
     if not torch.isfinite(loss):
         raise FloatingPointError(f"non-finite training loss {loss.item()!r}; update skipped")
     loss.backward()

@@ -27,6 +27,9 @@ class MotionTrainConfig:
     """Global gradient-norm clip (0 disables)."""
     aux_weight: float = 3.0
     """Weight of the pair-logit ranking term (binary cross-entropy against the target)."""
+    output_weight: float = 0.0
+    """Weight of the same cross-entropy on the output weights (after Algorithm 1 and the
+    calibration): 0 (the shipped recipe) leaves them to the paper's l1 loss alone."""
     seed: int = 0
     """The one seed: model initialisation and every window of the mix."""
     init: str | None = None
@@ -64,7 +67,7 @@ def check_motion(cfg: MotionTrainConfig) -> None:
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    for name in ("lr", "lr_final_fraction", "grad_clip", "aux_weight"):
+    for name in ("lr", "lr_final_fraction", "grad_clip", "aux_weight", "output_weight"):
         value = getattr(cfg, name)
         if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
             raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")

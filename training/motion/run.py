@@ -178,6 +178,7 @@ def _batch_step(
     return train_step(
         model, optimizer, x, y, grad_clip=cfg.grad_clip,
         item_weights=1.0 / edges.clamp_min(1.0), aux_weight=cfg.aux_weight,
+        output_weight=cfg.output_weight,
     )  # fmt: skip
 
 
