@@ -46,9 +46,7 @@ def test_adds_the_weighted_cross_entropy_of_the_output(weight: float) -> None:
     with torch.no_grad():
         adj = model.eval()(x)
     plain = train_step(model, torch.optim.SGD(model.parameters(), lr=0.0), x, y)
-    extra = train_step(
-        twin, torch.optim.SGD(twin.parameters(), lr=0.0), x, y, output_weight=weight
-    )
+    extra = train_step(twin, torch.optim.SGD(twin.parameters(), lr=0.0), x, y, output_weight=weight)
     expected = weight * _bce_of_probabilities(adj, y).item()
     assert extra.loss - plain.loss == pytest.approx(expected, rel=1e-4)
 
