@@ -2,9 +2,9 @@
 
 Every episode (n = 50, p = 0.2, slots on a 4 m ring) gets scheduled outages of 10 % of its
 nominal links, each lasting 5 windows and starting within the two windows after the 3 baseline
-windows. Thresholds (collapse ratio, confirm windows, baseline kind) are chosen per identifier
-and window length on the calibration seed only (highest recall with <= 5 % false alarms),
-then frozen and scored on the test seeds. One rollout per (seed, window) feeds every
+windows. Thresholds (collapse ratio, confirm windows, baseline kind, smoothing over the last
+1 or 2 windows) are chosen per identifier and window length on the calibration seed only
+(highest recall with <= 5 % false alarms), then frozen and scored on the test seeds. One rollout per (seed, window) feeds every
 identifier, so they see the same trajectories.
 
     .venv/bin/python benchmarks/link_faults.py            # writes benchmarks/results/link_faults.md
@@ -35,6 +35,7 @@ from training.monitor import (
 RATIOS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 CONFIRMS = (1, 2)
 BASELINES = ("population", "link")
+SMOOTHS = (1, 2)
 
 
 def rollout(cfg: MonitorConfig, checkpoint: str | None) -> dict[str, MonitorResult]:
@@ -65,7 +66,9 @@ def rollout(cfg: MonitorConfig, checkpoint: str | None) -> dict[str, MonitorResu
     }  # fmt: skip
 
 
-def replay(raw: MonitorResult, ratio: float, confirm: int, baseline: str) -> MonitorResult:
+def replay(
+    raw: MonitorResult, ratio: float, confirm: int, baseline: str, smooth: int = 1
+) -> MonitorResult:
     """Alarms of a LinkMonitor with these thresholds on recorded weights."""
     n = int(raw.links.max()) + 1
     stream = iter(raw.weights)
@@ -79,7 +82,7 @@ def replay(raw: MonitorResult, ratio: float, confirm: int, baseline: str) -> Mon
     nominal[raw.links[:, 0], raw.links[:, 1]] = 1.0
     mon = LinkMonitor(nominal + nominal.T, identify=identify, collapse_ratio=ratio,
                       confirm_windows=confirm, baseline_windows=raw.baseline_windows,
-                      baseline=baseline)  # type: ignore[arg-type]  # fmt: skip
+                      baseline=baseline, smooth_windows=smooth)  # type: ignore[arg-type]  # fmt: skip
     active = []
     for _ in raw.weights:
         mon.update(np.zeros(0))
@@ -87,15 +90,48 @@ def replay(raw: MonitorResult, ratio: float, confirm: int, baseline: str) -> Mon
     return dataclasses.replace(raw, active=np.stack(active))
 
 
-def calibrate(raw: MonitorResult) -> tuple[float, int, str]:
-    """Highest recall with false-alarm rate <= 5 % (ties: fewer false alarms); if no setting
-    gets there, the one with the fewest false alarms."""
+def calibrate(
+    raw: MonitorResult, smooths: tuple[int, ...] = SMOOTHS
+) -> tuple[float, int, str, int]:
+    """Highest recall with false-alarm rate <= 5 % (ties: fewer false alarms, then less
+    smoothing); if no setting gets there, the one with the fewest false alarms."""
     scored = []
-    for r, c, b in itertools.product(RATIOS, CONFIRMS, BASELINES):
-        m = detection_metrics(replay(raw, r, c, b))
+    for r, c, b, k in itertools.product(RATIOS, CONFIRMS, BASELINES, smooths):
+        m = detection_metrics(replay(raw, r, c, b, k))
         ok = m["false_alarm_rate"] <= 0.05
-        scored.append(((ok, m["recall"] if ok else 0.0, -m["false_alarm_rate"]), (r, c, b)))
+        key = (ok, m["recall"] if ok else 0.0, -m["false_alarm_rate"], -k)
+        scored.append((key, (r, c, b, k)))
     return max(scored)[1]
+
+
+def table(args: argparse.Namespace, rows: list, ckpt: str | None, elapsed: float) -> str:
+    """The markdown report of :func:`main`'s rows."""
+    lines = [
+        "# Link-failure detection (benchmarks/link_faults.py)",
+        "",
+        "`.venv/bin/python benchmarks/link_faults.py "
+        f"--windows {' '.join(map(str, args.windows))} --calibration-seed "
+        f"{args.calibration_seed} --seeds {' '.join(map(str, args.seeds))} --smooth "
+        f"{' '.join(map(str, args.smooth))}` ({elapsed:.0f} s, learned checkpoint: `{ckpt}`)",
+        "",
+        "FormationEnv n = 50, p = 0.2, ring radius 4 m, σ = 4 m/s² noise; 10 % of the nominal "
+        "links (≈ 22) down for 5 windows each. Thresholds (collapse ratio, confirm windows, "
+        "baseline kind, smoothing: the weight compared is the mean of the link's last k windows) "
+        "chosen on the calibration seed; metrics are means over the test seeds (delay p90: mean "
+        "of per-seed p90).",
+        "",
+        "| identifier | window (steps / s) | collapse ratio | confirm | baseline | smoothing | "
+        "recall (≤ 3 windows) | false-alarm rate | links with a false alarm | delay median | "
+        "delay p90 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, d, (r, c, b, k), m in rows:
+        lines.append(
+            f"| {name} | {d} / {d * 0.04:.0f} | {r} | {c} | {b} | {k} | {m['recall']:.3f} | "
+            f"{m['false_alarm_rate']:.4f} | {m['false_alarm_links']:.3f} | "
+            f"{m['delay_median']:.1f} | {m['delay_p90']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
@@ -104,6 +140,8 @@ def main() -> None:
     ap.add_argument("--windows", type=int, nargs="+", default=[500, 1000, 2000])
     ap.add_argument("--calibration-seed", type=int, default=100)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--smooth", type=int, nargs="+", default=list(SMOOTHS),
+                    help="smoothing windows the calibration may choose from")  # fmt: skip
     ap.add_argument("--checkpoint", default=None, help="learned identifier (default: shipped)")
     ap.add_argument("--out", default="benchmarks/results/link_faults.md")
     args = ap.parse_args()
@@ -116,42 +154,20 @@ def main() -> None:
     for d in args.windows:
         base = MonitorConfig(window=d, rerun="none")
         cal = rollout(dataclasses.replace(base, seed=args.calibration_seed), ckpt)
-        chosen = {k: calibrate(v) for k, v in cal.items()}
+        chosen = {k: calibrate(v, tuple(args.smooth)) for k, v in cal.items()}
         tests = [rollout(dataclasses.replace(base, seed=s), ckpt) for s in args.seeds]
-        for name, (r, c, b) in chosen.items():
-            ms = [detection_metrics(replay(t[name], r, c, b)) for t in tests]
-            delays = [m["delay_median"] for m in ms]
+        for name, setting in chosen.items():
+            ms = [detection_metrics(replay(t[name], *setting)) for t in tests]
             mean = {k: float(np.nanmean([m[k] for m in ms])) for k in ms[0]}
-            rows.append((name, d, r, c, b, mean, float(np.nanmax(delays))))
+            rows.append((name, d, setting, mean))
+            r, c, b, k = setting
             print(f"{name:21s} d={d:5d} ({d * 0.04:5.0f} s) ratio={r} confirm={c} {b:10s} "
-                  f"recall={mean['recall']:.3f} FA={mean['false_alarm_rate']:.4f} "
+                  f"smooth={k} recall={mean['recall']:.3f} FA={mean['false_alarm_rate']:.4f} "
                   f"FA-links={mean['false_alarm_links']:.3f} delay med={mean['delay_median']:.1f} "
                   f"p90={mean['delay_p90']:.1f}", flush=True)  # fmt: skip
     elapsed = time.perf_counter() - started
-    lines = [
-        "# Link-failure detection (benchmarks/link_faults.py)",
-        "",
-        "`.venv/bin/python benchmarks/link_faults.py "
-        f"--windows {' '.join(map(str, args.windows))} --calibration-seed "
-        f"{args.calibration_seed} --seeds {' '.join(map(str, args.seeds))}` ({elapsed:.0f} s, "
-        f"learned checkpoint: `{ckpt}`)",
-        "",
-        "FormationEnv n = 50, p = 0.2, ring radius 4 m, σ = 4 m/s² noise; 10 % of the nominal "
-        "links (≈ 22) down for 5 windows each. Thresholds chosen on the calibration seed; "
-        "metrics are means over the test seeds (delay p90: mean of per-seed p90).",
-        "",
-        "| identifier | window (steps / s) | collapse ratio | confirm | baseline | recall (≤ 3 "
-        "windows) | false-alarm rate | links with a false alarm | delay median | delay p90 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, d, r, c, b, m, _ in rows:
-        lines.append(
-            f"| {name} | {d} / {d * 0.04:.0f} | {r} | {c} | {b} | {m['recall']:.3f} | "
-            f"{m['false_alarm_rate']:.4f} | {m['false_alarm_links']:.3f} | "
-            f"{m['delay_median']:.1f} | {m['delay_p90']:.1f} |"
-        )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    Path(args.out).write_text(table(args, rows, ckpt, elapsed))
     print(f"wrote {args.out} ({elapsed:.0f} s)")
 
 

@@ -35,13 +35,15 @@ def _link_faults() -> dict[str, str]:
     text = LINK_FAULTS.read_text()
     command = re.search(r"^`(\.venv/bin/python benchmarks/link_faults\.py[^`]*)`", text, re.M)
     table = [line for line in text.splitlines() if line.startswith("|")]
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    at_recall, at_false = header.index("recall (≤ 3 windows)"), header.index("false-alarm rate")
     verdicts = []
     for line in table[2:]:
         cells = [c.strip() for c in line.strip("|").split("|")]
-        recall, false_alarms = float(cells[5]), float(cells[6])
-        met = recall >= 0.9 and false_alarms <= 0.05
+        recall, false_alarms = cells[at_recall], cells[at_false]
+        met = float(recall) >= 0.9 and float(false_alarms) <= 0.05
         verdicts.append(
-            f"- {cells[0]}, d = {cells[1]}: recall {cells[5]}, false alarms {cells[6]}: "
+            f"- {cells[0]}, d = {cells[1]}: recall {recall}, false alarms {false_alarms}: "
             f"{'met' if met else 'missed'}"
         )
     return {

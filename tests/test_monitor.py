@@ -92,6 +92,48 @@ def test_alarms_symmetric_pairs_and_clearing() -> None:
     assert out[6].cleared == ((2, 3),) and out[6].active == ()
 
 
+def _two_link_monitor(weights: list[float], **kw: object) -> list:
+    """Alarms of a monitor whose link (2, 3) reports ``weights`` in turn (link (0, 1) stays 1)."""
+    nominal = np.zeros((4, 4))
+    nominal[0, 1] = nominal[1, 0] = nominal[2, 3] = nominal[3, 2] = 1.0
+    stream = iter(weights)
+
+    def identify(_: np.ndarray) -> np.ndarray:
+        adj = nominal.copy()
+        adj[3, 2] = adj[2, 3] = next(stream)
+        return adj
+
+    mon = LinkMonitor(nominal, identify=identify, baseline_windows=3, **kw)  # type: ignore[arg-type]
+    return [mon.update(np.zeros((4, 2, 2))) for _ in weights]
+
+
+def test_smoothing_pools_the_last_windows() -> None:
+    """With smooth_windows = 2, one low window is averaged with the one before it: a single
+    dip of 0.3 (mean 0.65 > 0.5) is not alarmed, two in a row are, and the ratio is the mean
+    over the baseline."""
+    weights = [1.0, 1.0, 1.0, 1.0, 0.3, 1.0, 0.3, 0.3, 1.0]
+    plain = _two_link_monitor(weights, collapse_ratio=0.5)
+    pooled = _two_link_monitor(weights, collapse_ratio=0.5, smooth_windows=2)
+    assert [a.raised for a in plain][4] == ((2, 3),)  # the unsmoothed monitor alarms the dip
+    assert all(a.active == () for a in pooled[:7])
+    assert pooled[7].raised == ((2, 3),)
+    assert pooled[8].cleared == ((2, 3),)  # mean(0.3, 1.0) = 0.65: high again
+    assert pooled[4].ratio[1] == pytest.approx(0.65) and pooled[4].weights[1] == 0.3
+
+
+def test_smoothing_counts_a_non_finite_weight_as_collapsed() -> None:
+    with pytest.warns(RuntimeWarning, match="non-finite"):
+        out = _two_link_monitor([1.0, 1.0, 1.0, np.nan, 0.9], collapse_ratio=0.5, smooth_windows=2)
+    assert out[3].raised == ((2, 3),)  # broken now
+    assert out[4].ratio[1] == pytest.approx(0.45)  # (0 + 0.9) / 2: still low
+
+
+@pytest.mark.parametrize("smooth", [0, -1, 1.5, True])
+def test_bad_smoothing(smooth: object) -> None:
+    with pytest.raises(ValueError, match=rf"smooth_windows must be an int >= 1, got {smooth!r}"):
+        LinkMonitor(np.ones((3, 3)) - np.eye(3), identify=lambda x: x, smooth_windows=smooth)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("ratio", [0.0, 1.0, -0.2, 1.5])
 def test_bad_collapse_ratio(ratio: float) -> None:
     with pytest.raises(ValueError, match=rf"collapse_ratio.*{ratio}"):

@@ -54,6 +54,8 @@ class MonitorConfig:
     """First windows taken as the healthy baseline (outages start after them)."""
     baseline: Literal["link", "population"] = "population"
     """link: each link's median over the baseline windows; population: one median of all links."""
+    smooth_windows: int = 1
+    """The weight compared with the baseline: the mean of the link's last this-many windows."""
     within: int = 3
     """Recall counts outages alarmed within this many windows of their start."""
     seed: int = 0

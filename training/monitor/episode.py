@@ -105,7 +105,7 @@ class MonitoredEpisode:
         return LinkMonitor(
             self.nominal, identify=identify, collapse_ratio=cfg.collapse_ratio,
             confirm_windows=cfg.confirm_windows, baseline_windows=cfg.baseline_windows,
-            baseline=cfg.baseline,
+            baseline=cfg.baseline, smooth_windows=cfg.smooth_windows,
         )  # fmt: skip
 
     def result(self, ends: list[int], history: list[Alarms], active: list[Any]) -> MonitorResult:

@@ -1,7 +1,8 @@
 """Link-failure alarms: compare each nominal link's identified weight with its baseline.
 
 :class:`LinkMonitor` learns a baseline over the first, healthy windows and raises an alarm once
-a link's ratio stays below ``collapse_ratio`` for ``confirm_windows`` consecutive windows. Any
+a link's ratio (its weight, or the mean of its last ``smooth_windows`` weights, over the
+baseline) stays below ``collapse_ratio`` for ``confirm_windows`` consecutive windows. Any
 identifier ``(n, d, s) window -> (n, n) weighted adjacency`` plugs in
 (:mod:`training.monitor.identifiers`).
 """
@@ -56,7 +57,8 @@ class Alarms:
         raised: Links whose alarm started at this window.
         cleared: Links whose alarm ended at this window.
         weights: (E,) identified weight of every nominal link (identifier units).
-        ratio: (E,) ``weights / baseline`` (NaN while calibrating).
+        ratio: (E,) the mean of the last ``smooth_windows`` weights over the baseline (NaN
+            while calibrating).
         calibrating: True during the first ``baseline_windows`` windows (no alarms).
     """
 
@@ -80,6 +82,10 @@ class LinkMonitor:
         baseline_windows: First windows used as the healthy baseline (no alarms then); >= 1.
         baseline: ``"link"``: each link's median over the baseline windows; ``"population"``:
             the median over every nominal link and baseline window (homogeneous gains).
+        smooth_windows: The weight compared with the baseline is the mean of the link's last
+            ``smooth_windows`` identified weights (this window's included; a non-finite one
+            counts as 0): evidence pooled over windows, for identifiers whose single-window
+            weight is noisy; 1 (default): this window's alone.
     """
 
     def __init__(
@@ -91,12 +97,13 @@ class LinkMonitor:
         confirm_windows: int = 1,
         baseline_windows: int = 3,
         baseline: Literal["link", "population"] = "population",
+        smooth_windows: int = 1,
     ) -> None:
         self.links = nominal_links(nominal_adj)
         if not (is_real(collapse_ratio) and 0.0 < collapse_ratio < 1.0):
             raise ValueError(f"collapse_ratio must be in (0, 1), got {collapse_ratio!r}")
         for name, value in (("confirm_windows", confirm_windows), ("baseline_windows",
-                                                                    baseline_windows)):  # fmt: skip
+                            baseline_windows), ("smooth_windows", smooth_windows)):  # fmt: skip
             if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {value!r}")
         if baseline not in ("link", "population"):
@@ -105,6 +112,8 @@ class LinkMonitor:
         self.identify, self.collapse_ratio = identify, float(collapse_ratio)
         self.confirm_windows, self.baseline_windows = int(confirm_windows), int(baseline_windows)
         self.baseline_kind = baseline
+        self.smooth_windows = int(smooth_windows)
+        self._recent: list[F64] = []
         e = self.links.shape[0]
         self.baseline: F64 | None = None
         """(E,) baseline weights, set after the baseline windows."""
@@ -153,6 +162,7 @@ class LinkMonitor:
                 RuntimeWarning,
                 stacklevel=2,
             )
+        self._recent = [*self._recent, np.where(broken, 0.0, w)][-self.smooth_windows :]
         if self.baseline is None:
             self._history.append(w)
             if len(self._history) == self.baseline_windows:
@@ -160,7 +170,7 @@ class LinkMonitor:
                 med = np.median(hist, axis=0) if self.baseline_kind == "link" else np.median(hist)
                 self.baseline = np.broadcast_to(np.maximum(med, 1e-12), w.shape).copy()
             return Alarms(self.window, none, none, none, w, np.full_like(w, np.nan), True)
-        ratio = w / self.baseline
+        ratio = np.mean(self._recent, axis=0) / self.baseline
         low = (ratio < self.collapse_ratio) | broken
         self._low = np.where(low, self._low + 1, 0)
         self._high = np.where(low, 0, self._high + 1)
