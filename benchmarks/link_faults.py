@@ -3,9 +3,9 @@
 Every episode (n = 50, p = 0.2, slots on a 4 m ring) gets scheduled outages of 10 % of its
 nominal links, each lasting 5 windows and starting within the two windows after the 3 baseline
 windows. Thresholds (collapse ratio, confirm windows, baseline kind, smoothing over the last
-1 or 2 windows) are chosen per identifier and window length on the calibration seed only
-(highest recall with <= 5 % false alarms), then frozen and scored on the test seeds. One rollout per (seed, window) feeds every
-identifier, so they see the same trajectories.
+1 or 2 windows) are chosen per identifier and window length on the calibration seeds only
+(highest mean recall with <= 5 % mean false alarms), then frozen and scored on the test seeds.
+One rollout per (seed, window) feeds every identifier, so they see the same trajectories.
 
     .venv/bin/python benchmarks/link_faults.py            # writes benchmarks/results/link_faults.md
 """
@@ -91,15 +91,18 @@ def replay(
 
 
 def calibrate(
-    raw: MonitorResult, smooths: tuple[int, ...] = SMOOTHS
+    raws: list[MonitorResult], smooths: tuple[int, ...] = SMOOTHS
 ) -> tuple[float, int, str, int]:
-    """Highest recall with false-alarm rate <= 5 % (ties: fewer false alarms, then less
-    smoothing); if no setting gets there, the one with the fewest false alarms."""
+    """Highest mean recall over the calibration episodes with mean false-alarm rate <= 5 %
+    (ties: fewer false alarms, then less smoothing); if no setting gets there, the one with the
+    fewest false alarms."""
     scored = []
     for r, c, b, k in itertools.product(RATIOS, CONFIRMS, BASELINES, smooths):
-        m = detection_metrics(replay(raw, r, c, b, k))
-        ok = m["false_alarm_rate"] <= 0.05
-        key = (ok, m["recall"] if ok else 0.0, -m["false_alarm_rate"], -k)
+        ms = [detection_metrics(replay(raw, r, c, b, k)) for raw in raws]
+        recall = float(np.mean([m["recall"] for m in ms]))
+        false_alarms = float(np.mean([m["false_alarm_rate"] for m in ms]))
+        ok = false_alarms <= 0.05
+        key = (ok, recall if ok else 0.0, -false_alarms, -k)
         scored.append((key, (r, c, b, k)))
     return max(scored)[1]
 
@@ -111,13 +114,14 @@ def table(args: argparse.Namespace, rows: list, ckpt: str | None, elapsed: float
         "",
         "`.venv/bin/python benchmarks/link_faults.py "
         f"--windows {' '.join(map(str, args.windows))} --calibration-seed "
-        f"{args.calibration_seed} --seeds {' '.join(map(str, args.seeds))} --smooth "
-        f"{' '.join(map(str, args.smooth))}` ({elapsed:.0f} s, learned checkpoint: `{ckpt}`)",
+        f"{' '.join(map(str, args.calibration_seed))} --seeds {' '.join(map(str, args.seeds))} "
+        f"--smooth {' '.join(map(str, args.smooth))}` ({elapsed:.0f} s, learned checkpoint: "
+        f"`{ckpt}`)",
         "",
         "FormationEnv n = 50, p = 0.2, ring radius 4 m, σ = 4 m/s² noise; 10 % of the nominal "
         "links (≈ 22) down for 5 windows each. Thresholds (collapse ratio, confirm windows, "
         "baseline kind, smoothing: the weight compared is the mean of the link's last k windows) "
-        "chosen on the calibration seed; metrics are means over the test seeds (delay p90: mean "
+        "chosen on the calibration seeds; metrics are means over the test seeds (delay p90: mean "
         "of per-seed p90).",
         "",
         "| identifier | window (steps / s) | collapse ratio | confirm | baseline | smoothing | "
@@ -138,7 +142,8 @@ def main() -> None:
     """Calibrate, test and write the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--windows", type=int, nargs="+", default=[500, 1000, 2000])
-    ap.add_argument("--calibration-seed", type=int, default=100)
+    ap.add_argument("--calibration-seed", type=int, nargs="+", default=[100, 101, 102],
+                    help="seeds whose episodes choose the thresholds (pooled)")  # fmt: skip
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--smooth", type=int, nargs="+", default=list(SMOOTHS),
                     help="smoothing windows the calibration may choose from")  # fmt: skip
@@ -153,8 +158,8 @@ def main() -> None:
     rows = []
     for d in args.windows:
         base = MonitorConfig(window=d, rerun="none")
-        cal = rollout(dataclasses.replace(base, seed=args.calibration_seed), ckpt)
-        chosen = {k: calibrate(v, tuple(args.smooth)) for k, v in cal.items()}
+        cals = [rollout(dataclasses.replace(base, seed=s), ckpt) for s in args.calibration_seed]
+        chosen = {k: calibrate([c[k] for c in cals], tuple(args.smooth)) for k in cals[0]}
         tests = [rollout(dataclasses.replace(base, seed=s), ckpt) for s in args.seeds]
         for name, setting in chosen.items():
             ms = [detection_metrics(replay(t[name], *setting)) for t in tests]
