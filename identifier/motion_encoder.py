@@ -286,7 +286,7 @@ class MotionEncoder(nn.Module):
         n = states.shape[1]
         off = offdiag_mask(n, dtype=states.dtype, device=states.device)
         feats = self.features(states, exact)
-        net, emb = self.pairs.logits_and_embedding(feats)
+        net, emb = self.pairs(feats)
         weight = None if self.weight_head is None else self.weight_head(emb).squeeze(-1) * off
         bound = self.cfg.correction_bound
         if bound > 0:  # a bounded correction: the fixed prior's strong evidence stands

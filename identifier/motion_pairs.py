@@ -44,11 +44,7 @@ class PairNetwork(nn.Module):
         self.skip = nn.Linear(width * (1 + CONTEXT), 1, bias=False)  # the read-out w(c)·z
         nn.init.zeros_(self.skip.weight)
 
-    def forward(self, feats: torch.Tensor) -> torch.Tensor:
-        """(B, n, n, width) symmetric features -> (B, n, n) symmetric logits."""
-        return self.logits_and_embedding(feats)[0]
-
-    def logits_and_embedding(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, feats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, n, n, width) symmetric features -> (B, n, n) symmetric logits and the
         (B, n, n, hidden) pair embedding after the aggregation rounds (symmetric in i, j)."""
         n = feats.shape[1]
