@@ -10,6 +10,7 @@ identifier ``(n, d, s) window -> (n, n) weighted adjacency`` plugs in
 from __future__ import annotations
 
 import warnings
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -113,7 +114,7 @@ class LinkMonitor:
         self.confirm_windows, self.baseline_windows = int(confirm_windows), int(baseline_windows)
         self.baseline_kind = baseline
         self.smooth_windows = int(smooth_windows)
-        self._recent: list[F64] = []
+        self._recent: deque[F64] = deque(maxlen=self.smooth_windows)
         e = self.links.shape[0]
         self.baseline: F64 | None = None
         """(E,) baseline weights, set after the baseline windows."""
@@ -162,7 +163,7 @@ class LinkMonitor:
                 RuntimeWarning,
                 stacklevel=2,
             )
-        self._recent = [*self._recent, np.where(broken, 0.0, w)][-self.smooth_windows :]
+        self._recent.append(np.where(broken, 0.0, w))
         if self.baseline is None:
             self._history.append(w)
             if len(self._history) == self.baseline_windows:
